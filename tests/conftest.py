@@ -1,0 +1,25 @@
+import numpy as np
+import pytest
+
+from zmpbench.model import CartTable
+from zmpbench.scenarios import get_scenario
+
+
+@pytest.fixture(scope="session")
+def model() -> CartTable:
+    return CartTable()
+
+
+@pytest.fixture(scope="session")
+def ramped():
+    return get_scenario("straight:ramped")
+
+
+@pytest.fixture(scope="session")
+def stepped():
+    return get_scenario("straight:stepped")
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(0)

@@ -1,0 +1,43 @@
+"""The project's own exceptions: each message says what was wrong and how to fix it."""
+
+from __future__ import annotations
+
+
+class ZmpBenchError(Exception):
+    """Base class of every error zmpbench raises on bad input or configuration."""
+
+
+class ModelError(ZmpBenchError, ValueError):
+    """Invalid cart-table model parameters."""
+
+
+class ScenarioError(ZmpBenchError, ValueError):
+    """An invalid footstep plan, reference ZMP or unknown scenario."""
+
+
+class UnknownGenerator(ZmpBenchError, KeyError):
+    """A generator id that is not registered."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+class ParameterError(ZmpBenchError, ValueError):
+    """An unknown generator parameter or a parameter value out of range."""
+
+
+class GeneratorFailure(ZmpBenchError, RuntimeError):
+    """A generator returned something the runner cannot accept (shape, NaN)."""
+
+
+class ExperimentError(ZmpBenchError, ValueError):
+    """A malformed experiment file."""
+
+
+class ShortStandingWarning(UserWarning):
+    """The reference changes before the generator's preview window has seen rest.
+
+    Generators start from rest at the initial reference; when the first change of the
+    reference lies inside the first preview window, the initial state is inconsistent with
+    what the method would have produced and a transient follows.
+    """
