@@ -1,0 +1,55 @@
+"""Every registered generator, run through the runner on short walks."""
+
+import numpy as np
+import pytest
+
+from zmpbench import make, registry, run
+from zmpbench.bench import Job, evaluate
+from zmpbench.results import COLUMNS
+
+REQUIRED = [
+    "generator",
+    "params",
+    "scenario",
+    "preview_samples",
+    "preview_s",
+    "zmp_rms_m",
+    "zmp_max_m",
+    "zmp_realized_rms_m",
+    "zmp_realized_max_m",
+    "zmp_claimed_max_m",
+    "consistency_max_m",
+    "com_rms_m",
+    "com_max_m",
+    "support_violation_max_m",
+    "setup_ms",
+    "step_us_median",
+    "step_us_p99",
+    "status",
+    "error",
+    "zmpbench_version",
+]
+
+
+@pytest.mark.parametrize("generator_id", sorted(registry()))
+def test_generator_runs_and_is_deterministic(generator_id, model, ramped):
+    a = run(make(generator_id), ramped, model)
+    b = run(make(generator_id), ramped, model)
+    assert a.ok, a.error
+    assert a.com.shape == (ramped.n, 3, 2) and np.all(np.isfinite(a.com))
+    assert np.array_equal(a.com, b.com)
+    gen = make(generator_id)
+    assert make(generator_id, **gen.get_params()).get_params() == gen.get_params()
+
+
+def test_results_row_has_the_documented_columns():
+    assert all(c in COLUMNS for c in REQUIRED)
+    row = evaluate(Job("t", "straight-v1:ramped", "kajita-preview", {"preview_samples": 80}))
+    assert row["status"] == "ok"
+    assert row["preview_samples"] == 80 and row["preview_s"] == pytest.approx(0.4)
+    assert row["zmp_max_m"] > row["zmp_rms_m"] > 0
+
+
+def test_a_bad_job_is_a_failed_row_not_an_exception():
+    row = evaluate(Job("t", "straight-v1:ramped", "kajita-preview", {"preview_samples": -3}))
+    assert row["status"] == "failed" and "preview_samples" in row["error"]
