@@ -1,0 +1,253 @@
+"""Experiments: TOML files in ``experiments/`` that say what to run (data, never code).
+
+An experiment file::
+
+    title = "Preview length against accuracy"
+    description = "..."            # one paragraph for the report
+    order = 30                     # position in REPORT.md
+    report = "preview-sweep"       # report builder (zmpbench.report)
+    scenarios = ["straight:ramped", "straight:stepped"]   # or ["*"]: every scenario
+    save_trajectories = ["hong-pzcsa"]   # generators whose trajectories figures draw
+    figure_scenarios = ["straight"]      # where to save them (default: every scenario)
+
+    [model]                        # optional cart-table parameters
+    com_height_m = 0.814
+
+    [[runs]]
+    generator = "kajita-preview"   # or "*": every registered generator at its defaults
+    params = { q_e = 1.0 }         # fixed parameters
+    grid = { preview_samples = [40, 80, 160] }   # cartesian product
+    scenarios = ["straight"]       # optional: overrides the file's scenarios
+
+    [quick]                        # what --quick runs instead (smoke test)
+    scenarios = ["straight:ramped"]
+    max_grid_points = 2            # keep the first and last values of each grid
+
+Everything is checked before any run starts; an error names the file, the key and the
+problem.
+"""
+
+from __future__ import annotations
+
+import itertools
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from zmpbench.bench import Job
+from zmpbench.errors import ExperimentError, ZmpBenchError
+from zmpbench.generators.base import get_class, registry, unavailable
+from zmpbench.model import CartTable
+from zmpbench.scenarios import all_scenario_ids, parse_scenario_id, scenario_id
+
+_TOP_KEYS = {
+    "title",
+    "description",
+    "order",
+    "report",
+    "scenarios",
+    "save_trajectories",
+    "figure_scenarios",
+    "model",
+    "runs",
+    "quick",
+}
+_RUN_KEYS = {"generator", "params", "grid", "scenarios"}
+_QUICK_KEYS = {"scenarios", "max_grid_points"}
+
+
+@dataclass
+class Experiment:
+    name: str
+    path: Path
+    title: str
+    description: str
+    order: int
+    report: str
+    model: CartTable
+    jobs: list[Job] = field(default_factory=list)
+    skipped: list[tuple[str, str]] = field(default_factory=list)
+
+
+def find_experiments_dir(explicit: str | Path | None = None) -> Path:
+    """The experiments folder: explicit, else ./experiments, else the source checkout's."""
+    candidates = (
+        [Path(explicit)]
+        if explicit
+        else [
+            Path.cwd() / "experiments",
+            Path(__file__).resolve().parent.parent / "experiments",
+        ]
+    )
+    for path in candidates:
+        if path.is_dir():
+            return path
+    raise ExperimentError(
+        f"no experiments folder at {candidates[0]}; run from the project root or pass "
+        "--experiments DIR"
+    )
+
+
+def experiment_names(directory: Path) -> list[str]:
+    return [p.stem for p in sorted(directory.glob("*.toml"))]
+
+
+def load_experiment(
+    path: str | Path, quick: bool = False, trajectory_root: str | Path | None = None
+) -> Experiment:
+    """Parse and check an experiment file; expand it into jobs."""
+    path = Path(path)
+    where = path.name
+
+    def fail(key: str, problem: str) -> ExperimentError:
+        return ExperimentError(f"{where}: {key}: {problem}")
+
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ExperimentError(f"{where}: no such experiment file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ExperimentError(f"{where}: not valid TOML: {exc}") from None
+    for key in data:
+        if key not in _TOP_KEYS:
+            raise fail(key, f"unknown key; allowed keys: {', '.join(sorted(_TOP_KEYS))}")
+    name = path.stem
+    title = _typed(data, "title", str, name, fail)
+    description = _typed(data, "description", str, "", fail)
+    order = _typed(data, "order", int, 100, fail)
+    report = _typed(data, "report", str, "default", fail)
+    model_params = _typed(data, "model", dict, {}, fail)
+    try:
+        model = CartTable(**model_params)
+    except TypeError as exc:
+        raise fail("model", str(exc)) from None
+    except ZmpBenchError as exc:
+        raise fail("model", str(exc)) from None
+    quick_cfg = _typed(data, "quick", dict, {}, fail)
+    for key in quick_cfg:
+        if key not in _QUICK_KEYS:
+            raise fail(f"quick.{key}", f"unknown key; allowed: {', '.join(sorted(_QUICK_KEYS))}")
+    max_points = _typed(quick_cfg, "max_grid_points", int, 2, fail) if quick else None
+    default_scenarios = _scenarios(_typed(data, "scenarios", list, ["*"], fail), "scenarios", fail)
+    quick_scenarios = None
+    if quick and "scenarios" in quick_cfg:
+        quick_scenarios = _scenarios(quick_cfg["scenarios"], "quick.scenarios", fail)
+        default_scenarios = quick_scenarios
+    save = set(_typed(data, "save_trajectories", list, [], fail))
+    for gid in save:
+        if gid not in registry() and gid not in unavailable():
+            raise fail("save_trajectories", f"unknown generator {gid!r}")
+    figure_scenarios = set(
+        _scenarios(data["figure_scenarios"], "figure_scenarios", fail)
+        if "figure_scenarios" in data
+        else default_scenarios
+    )
+    runs = data.get("runs")
+    if not isinstance(runs, list) or not runs:
+        raise fail("runs", "needs at least one [[runs]] table")
+
+    trajectory_dir = str(Path(trajectory_root) / name / "trajectories") if trajectory_root else None
+    experiment = Experiment(name, path, title, description, order, report, model)
+    for i, spec in enumerate(runs):
+        key = f"runs[{i}]"
+        if not isinstance(spec, dict):
+            raise fail(key, "must be a table")
+        for k in spec:
+            if k not in _RUN_KEYS:
+                raise fail(f"{key}.{k}", f"unknown key; allowed: {', '.join(sorted(_RUN_KEYS))}")
+        gen = spec.get("generator")
+        if not isinstance(gen, str):
+            raise fail(f"{key}.generator", "must be a generator id string")
+
+        def fail_run(k: str, problem: str, key: str = key) -> ExperimentError:
+            return fail(f"{key}.{k}", problem)
+
+        params = _typed(spec, "params", dict, {}, fail_run)
+        grid = _typed(spec, "grid", dict, {}, fail_run)
+        scenarios = default_scenarios
+        if "scenarios" in spec and quick_scenarios is None:
+            scenarios = _scenarios(spec["scenarios"], f"{key}.scenarios", fail)
+        if gen == "*":
+            if params or grid:
+                raise fail(
+                    key,
+                    "generator '*' runs every generator at its defaults; "
+                    "it takes no params or grid",
+                )
+            ids = sorted(registry())
+            experiment.skipped += [(g, u.reason) for g, u in unavailable().items()]
+        else:
+            ids = [gen]
+        for gid in ids:
+            if gen != "*" and gid in unavailable():
+                experiment.skipped.append((gid, unavailable()[gid].reason))
+                continue
+            try:
+                cls = get_class(gid)
+            except ZmpBenchError as exc:
+                raise fail(f"{key}.generator", str(exc)) from None
+            known = cls.param_names()
+            for pname in list(params) + list(grid):
+                if pname not in known:
+                    raise fail(
+                        f"{key}.{'grid' if pname in grid else 'params'}.{pname}",
+                        f"{gid!r} has no such parameter; its parameters: {', '.join(known)}",
+                    )
+            axes = []
+            for pname, values in grid.items():
+                if not isinstance(values, list) or not values:
+                    raise fail(f"{key}.grid.{pname}", "must be a non-empty list of values")
+                if max_points is not None and len(values) > max_points:
+                    picks = {
+                        round(i * (len(values) - 1) / max(1, max_points - 1))
+                        for i in range(max_points)
+                    }
+                    values = [values[i] for i in sorted(picks)]
+                axes.append([(pname, v) for v in values])
+            for combo in itertools.product(*axes):
+                full = {**params, **dict(combo)}
+                try:
+                    cls(**full)
+                except ZmpBenchError as exc:
+                    raise fail(f"{key} ({gid} {full})", str(exc)) from None
+                except TypeError as exc:
+                    raise fail(f"{key} ({gid} {full})", f"bad parameter: {exc}") from None
+                for sc in scenarios:
+                    experiment.jobs.append(
+                        Job(
+                            name,
+                            sc,
+                            gid,
+                            full,
+                            model,
+                            trajectory_dir if gid in save and sc in figure_scenarios else None,
+                        )
+                    )
+    return experiment
+
+
+def _typed(data: dict, key: str, kind: type, default: Any, fail) -> Any:
+    if key not in data:
+        return default
+    value = data[key]
+    if kind is int and isinstance(value, bool) or not isinstance(value, kind):
+        raise fail(key, f"must be a {kind.__name__}, got {type(value).__name__} {value!r}")
+    return value
+
+
+def _scenarios(specs: list | None, key: str, fail) -> list[str]:
+    if not specs:
+        raise fail(key, "must be a non-empty list of scenario ids")
+    out: list[str] = []
+    for spec in specs:
+        if not isinstance(spec, str):
+            raise fail(key, f"scenario ids are strings, got {spec!r}")
+        if spec == "*":
+            out.extend(all_scenario_ids())
+            continue
+        try:
+            out.append(scenario_id(*parse_scenario_id(spec)))
+        except ZmpBenchError as exc:
+            raise fail(key, str(exc)) from None
+    return list(dict.fromkeys(out))

@@ -1,0 +1,178 @@
+"""Drive a generator over a reference and collect a :class:`Trajectory`.
+
+The runner owns the reference: at tick k an online generator receives a fresh copy of the
+window [k, k + preview] of the reference (padded at the end with its last value), so it
+can never read further ahead than it declares. Failures never escape: a generator that
+raises or returns wrong shapes or non-finite values gives a Trajectory with
+``status="failed"`` and the error message.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+import warnings
+from collections.abc import Callable
+
+import numpy as np
+
+from zmpbench.errors import GeneratorFailure, ShortStandingWarning
+from zmpbench.generators.base import Generator, OfflineGenerator, OnlineGenerator
+from zmpbench.model import CartTable
+from zmpbench.scenarios import Reference
+from zmpbench.trajectory import Trajectory
+
+#: a window provider: (reference ZMP padded, tick k, preview) -> window; replaceable by
+#: scenarios whose plan changes during the walk
+WindowFn = Callable[[int, int], np.ndarray]
+
+
+def padded_reference(zmp: np.ndarray, preview: int) -> np.ndarray:
+    """The reference (n, 2) followed by ``preview`` copies of its last sample."""
+    return np.vstack([zmp, np.repeat(zmp[-1:], preview, axis=0)])
+
+
+def run(
+    generator: Generator,
+    reference: Reference,
+    model: CartTable | None = None,
+    window_fn: WindowFn | None = None,
+) -> Trajectory:
+    """Run ``generator`` on ``reference``; never raises for a failing generator.
+
+    model : cart-table model; its dt_s must equal the reference's (default: the
+    reference's dt with the default height and gravity).
+    window_fn : optional (k, preview) -> (preview + 1, 2) window provider (replanning).
+    """
+    model = model or CartTable(dt_s=reference.dt_s)
+    if abs(model.dt_s - reference.dt_s) > 1e-12:
+        raise ValueError(f"model dt_s={model.dt_s} differs from reference dt_s={reference.dt_s}")
+    n = reference.n
+    t = reference.t
+    com = np.full((n, 3, 2), np.nan)
+    claimed: np.ndarray | None = None
+    step_s: np.ndarray | None = None
+    setup_s = float("nan")
+    preview = n - 1
+    extras: dict = {}
+    name = generator.id or type(generator).__name__
+
+    def failed(message: str) -> Trajectory:
+        return Trajectory(
+            name,
+            generator.get_params(),
+            reference.name,
+            t,
+            com,
+            claimed,
+            preview,
+            setup_s,
+            step_s,
+            "failed",
+            message,
+            extras,
+        )
+
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            t0 = time.perf_counter()
+            generator.setup(model)
+            if isinstance(generator, OfflineGenerator):
+                out_com, out_zmp = generator.solve(reference.zmp.copy(), reference.x0.copy())
+                setup_s = time.perf_counter() - t0
+                com[:] = _check_array("CoM states", out_com, (n, 3, 2))
+                if out_zmp is not None:
+                    claimed = _check_array("desired ZMP", out_zmp, (n, 2))
+            elif isinstance(generator, OnlineGenerator):
+                setup_s = time.perf_counter() - t0
+                preview = int(generator.preview_samples)
+                step_s, claimed = _run_online(generator, name, reference, preview, com, window_fn)
+            else:
+                raise GeneratorFailure(f"{type(generator).__name__} is neither online nor offline")
+        messages = [str(w.message) for w in caught]
+        if messages:
+            extras["warnings"] = sorted(set(messages))
+        for w in caught:
+            if issubclass(w.category, ShortStandingWarning):
+                warnings.warn(w.message, ShortStandingWarning, stacklevel=2)
+    except Exception as exc:  # failure isolation: everything becomes a failed result
+        frame = traceback.extract_tb(exc.__traceback__)[-1]
+        where = f" (at {frame.filename.rsplit('/', 1)[-1]}:{frame.lineno})"
+        return failed(f"{type(exc).__name__}: {exc}{where}")
+    extras.update(getattr(generator, "extras", {}) or {})
+    return Trajectory(
+        name,
+        generator.get_params(),
+        reference.name,
+        t,
+        com,
+        claimed,
+        preview,
+        setup_s,
+        step_s,
+        "ok",
+        "",
+        extras,
+    )
+
+
+def _check_array(what: str, value: object, shape: tuple[int, ...]) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != shape:
+        raise GeneratorFailure(f"{what} has shape {arr.shape}, expected {shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise GeneratorFailure(f"{what} is not finite at index {tuple(int(i) for i in bad)}")
+    return arr
+
+
+def _run_online(
+    generator: OnlineGenerator,
+    name: str,
+    reference: Reference,
+    preview: int,
+    com: np.ndarray,
+    window_fn: WindowFn | None,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    n = reference.n
+    if preview < 0:
+        raise GeneratorFailure(f"preview_samples must be >= 0, got {preview}")
+    if reference.standing_samples <= preview:
+        warnings.warn(
+            f"the reference {reference.name!r} stands still for {reference.standing_samples} "
+            f"samples but {name!r} previews {preview}: the start is not at rest for "
+            "this method and a transient follows; lengthen the standing phase",
+            ShortStandingWarning,
+            stacklevel=3,
+        )
+    padded = padded_reference(reference.zmp, preview)
+    if window_fn is None:
+
+        def window_fn(k: int, p: int) -> np.ndarray:
+            return padded[k : k + p + 1].copy()
+
+    step_s = np.empty(n)
+    claimed = np.full((n, 2), np.nan)
+    has_claim = True
+    generator.reset(reference.x0.copy(), reference.zmp[0].copy())
+    clock = time.perf_counter_ns
+    for k in range(n):
+        window = window_fn(k, preview)
+        t0 = clock()
+        state, zmp = generator.step(window)
+        step_s[k] = clock() - t0
+        if np.shape(state) != (3, 2):
+            raise GeneratorFailure(
+                f"tick {k}: CoM state has shape {np.shape(state)}, expected (3, 2)"
+            )
+        com[k] = state
+        if zmp is None:
+            has_claim = False
+        else:
+            claimed[k] = zmp
+    step_s *= 1e-9
+    if not np.all(np.isfinite(com)):
+        bad = int(np.argwhere(~np.isfinite(com))[0, 0])
+        raise GeneratorFailure(f"CoM state is not finite from tick {bad} on")
+    return step_s, (claimed if has_claim else None)
