@@ -1,0 +1,5 @@
+import sys
+
+from zmpbench.cli import main
+
+sys.exit(main())

@@ -1,0 +1,298 @@
+"""Command line: ``python -m zmpbench {list,generate,run,report}``.
+
+Exit codes: 0 success; 1 some benchmark runs (or the generated trajectory) failed, the
+others were kept; 2 a usage or input error (one line on stderr, no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from zmpbench import __version__
+from zmpbench.errors import ZmpBenchError
+
+EXIT_OK, EXIT_FAILED_RUNS, EXIT_USAGE = 0, 1, 2
+
+
+class UsageError(ZmpBenchError):
+    """Bad command-line input."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _parse_param(text: str) -> tuple[str, object]:
+    key, sep, raw = text.partition("=")
+    if not sep or not key:
+        raise UsageError(f"--param takes key=value, got {text!r}")
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError:
+        value = raw
+    return key.strip(), value
+
+
+# -- list -------------------------------------------------------------------------------
+def cmd_list(args: argparse.Namespace) -> int:
+    from zmpbench.experiments import experiment_names, find_experiments_dir, load_experiment
+    from zmpbench.generators.base import registry, unavailable
+    from zmpbench.model import CartTable
+    from zmpbench.scenarios import SCENARIOS, get_scenario
+
+    model = CartTable()
+    rows = []
+    for gid, cls in sorted(registry().items()):
+        try:
+            gen = cls()
+            gen.setup(model)
+            preview = (
+                "whole reference"
+                if gen.preview_samples is None
+                else (f"{gen.preview_samples} samples ({gen.preview_samples * model.dt_s:.3g} s)")
+            )
+        except Exception as exc:  # a broken plugin is listed, not fatal
+            preview = f"unavailable: {exc}"
+        rows.append(
+            {"generator": gid, "preview (defaults)": preview, "description": cls.description}
+        )
+    for gid, u in sorted(unavailable().items()):
+        rows.append(
+            {"generator": gid, "preview (defaults)": "unavailable", "description": u.reason}
+        )
+    print("Generators\n")
+    print(pd.DataFrame(rows).to_markdown(index=False))
+    print("\nScenarios (append :ramped or :stepped; ramped is the default)\n")
+    sc_rows = []
+    for name, spec in SCENARIOS.items():
+        ref = get_scenario(name)
+        sc_rows.append(
+            {
+                "scenario": f"{name}-v{spec.version}",
+                "duration [s]": round(ref.n * ref.dt_s, 3),
+                "description": spec.description,
+            }
+        )
+    print(pd.DataFrame(sc_rows).to_markdown(index=False))
+    try:
+        directory = find_experiments_dir(args.experiments)
+    except ZmpBenchError:
+        return EXIT_OK
+    print(f"\nExperiments (in {directory})\n")
+    ex_rows = []
+    for name in experiment_names(directory):
+        try:
+            exp = load_experiment(directory / f"{name}.toml")
+            ex_rows.append({"experiment": name, "runs": len(exp.jobs), "title": exp.title})
+        except ZmpBenchError as exc:
+            ex_rows.append({"experiment": name, "runs": "invalid", "title": str(exc)})
+    print(pd.DataFrame(ex_rows).to_markdown(index=False))
+    return EXIT_OK
+
+
+# -- generate ---------------------------------------------------------------------------
+def cmd_generate(args: argparse.Namespace) -> int:
+    from zmpbench.generators.base import make
+    from zmpbench.model import CartTable
+    from zmpbench.runner import run
+    from zmpbench.scenarios import get_scenario
+
+    params = dict(_parse_param(p) for p in args.param or [])
+    if args.zmp_csv:
+        reference = read_zmp_csv(args.zmp_csv)
+        if args.dt is not None and abs(args.dt - reference.dt_s) > 1e-9:
+            raise UsageError(
+                f"--dt {args.dt} differs from the time step {reference.dt_s:.6g} s "
+                f"of {args.zmp_csv}"
+            )
+        dt = reference.dt_s
+    else:
+        dt = args.dt if args.dt is not None else 0.005
+        model_check = CartTable(com_height_m=args.com_height, gravity=args.gravity, dt_s=dt)
+        reference = get_scenario(args.scenario, model_check.dt_s)
+    model = CartTable(com_height_m=args.com_height, gravity=args.gravity, dt_s=dt)
+    generator = make(args.generator, **params)
+    traj = run(generator, reference, model)
+    if not traj.ok:
+        print(f"zmpbench: {args.generator} failed: {traj.error}", file=sys.stderr)
+        return EXIT_FAILED_RUNS
+    zmp = traj.zmp_claimed if traj.zmp_claimed is not None else model.zmp(traj.com)
+    out = pd.DataFrame(
+        {
+            "t": traj.t,
+            "com_x": traj.com[:, 0, 0],
+            "com_y": traj.com[:, 0, 1],
+            "com_vx": traj.com[:, 1, 0],
+            "com_vy": traj.com[:, 1, 1],
+            "com_ax": traj.com[:, 2, 0],
+            "com_ay": traj.com[:, 2, 1],
+            "zmp_x": zmp[:, 0],
+            "zmp_y": zmp[:, 1],
+        }
+    )
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    out.to_csv(args.out, index=False, float_format="%.10g")
+    print(f"wrote {len(out)} samples to {args.out}")
+    return EXIT_OK
+
+
+def read_zmp_csv(path: str):
+    """A reference from a CSV with columns t, zmp_x, zmp_y (uniform time step)."""
+    from zmpbench.scenarios import reference_from_array
+
+    try:
+        frame = pd.read_csv(path)
+    except FileNotFoundError:
+        raise UsageError(f"no such file: {path}") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise UsageError(f"{path}: not a readable CSV ({exc})") from None
+    missing = [c for c in ("t", "zmp_x", "zmp_y") if c not in frame.columns]
+    if missing:
+        raise UsageError(
+            f"{path}: missing column(s) {', '.join(missing)}; expected t,zmp_x,zmp_y "
+            f"(found {', '.join(map(str, frame.columns)) or 'none'})"
+        )
+    values = frame[["t", "zmp_x", "zmp_y"]].apply(pd.to_numeric, errors="coerce").to_numpy(float)
+    bad = np.argwhere(~np.isfinite(values))
+    if len(bad):
+        r, c = bad[0]
+        raise UsageError(
+            f"{path}: row {r + 1}, column {('t', 'zmp_x', 'zmp_y')[c]} is "
+            "missing, not a number or not finite (NaN/inf)"
+        )
+    return reference_from_array(values[:, 0], values[:, 1:], name=Path(path).name)
+
+
+# -- run / report -----------------------------------------------------------------------
+def _experiments(args: argparse.Namespace, quick: bool = False):
+    from zmpbench.experiments import experiment_names, find_experiments_dir, load_experiment
+
+    directory = find_experiments_dir(args.experiments)
+    names = experiment_names(directory)
+    return (
+        directory,
+        names,
+        [
+            load_experiment(directory / f"{n}.toml", quick=quick, trajectory_root=args.out)
+            for n in names
+        ],
+    )
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from zmpbench.bench import execute
+    from zmpbench.report import RUN_INFO, run_info
+
+    t0 = time.perf_counter()
+    _, names, experiments = _experiments(args, quick=args.quick)
+    if args.name != "all" and args.name not in names:
+        raise UsageError(f"unknown experiment {args.name!r}; known: all, {', '.join(names)}")
+    chosen = [e for e in experiments if args.name in ("all", e.name)]
+    jobs = [job for e in chosen for job in e.jobs]
+    for e in chosen:
+        for gid, reason in e.skipped:
+            print(f"{e.name}: skipping {gid}: {reason}", file=sys.stderr)
+    out = Path(args.out)
+    results_path = out / ("results-quick.csv" if args.quick else "results.csv")
+    n_jobs = args.jobs or os.cpu_count() or 1
+    print(f"{len(jobs)} runs in {len(chosen)} experiment(s), {n_jobs} process(es)", file=sys.stderr)
+    ran, failed, skipped = execute(jobs, results_path, n_jobs=n_jobs, rerun=args.rerun)
+    wall = time.perf_counter() - t0
+    command = "zmpbench run " + args.name + (" --quick" if args.quick else "")
+    info = run_info(command, wall, ran, failed, skipped)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / RUN_INFO).write_text(json.dumps(info, indent=2))
+    _report(results_path, out, experiments)
+    print(
+        f"{ran} runs done ({failed} failed), {skipped} already in {results_path}; "
+        f"total time {time.perf_counter() - t0:.1f} s",
+        file=sys.stderr,
+    )
+    return EXIT_FAILED_RUNS if failed else EXIT_OK
+
+
+def _report(results_path: Path, out: Path, experiments) -> Path:
+    from zmpbench.report import build_reports
+    from zmpbench.results import read_results
+
+    results = read_results(results_path)
+    # a rerun appends; the newest row of each key wins
+    results = results.drop_duplicates("run_key", keep="last")
+    meta = [(e.name, e.title, e.description, e.order, e.report) for e in experiments]
+    path = build_reports(results, out, meta)
+    print(f"report: {path}", file=sys.stderr)
+    return path
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    _, _, experiments = _experiments(args)
+    results_path = Path(args.results) if args.results else Path(args.out) / "results.csv"
+    if not results_path.exists():
+        raise UsageError(f"no results file at {results_path}; run `zmpbench run all` first")
+    _report(results_path, Path(args.out), experiments)
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="zmpbench", description="Benchmark of walking pattern generators.")
+    parser.add_argument("--version", action="version", version=f"zmpbench {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("list", help="list generators, scenarios and experiments")
+    p.add_argument("--experiments", help="experiments folder (default: ./experiments)")
+    p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("generate", help="run one generator on one reference, write a CSV")
+    p.add_argument("generator", help="generator id (see `zmpbench list`)")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--scenario", help="named scenario, e.g. straight or turn:stepped")
+    src.add_argument("--zmp-csv", help="reference ZMP CSV with columns t,zmp_x,zmp_y")
+    p.add_argument("--dt", type=float, default=None, help="control period [s] (default 0.005)")
+    p.add_argument("--com-height", type=float, default=0.814, help="CoM height [m]")
+    p.add_argument("--gravity", type=float, default=9.8, help="gravity [m/s^2]")
+    p.add_argument(
+        "--param",
+        action="append",
+        metavar="KEY=VALUE",
+        help="generator parameter (repeatable), value parsed as JSON if it can be",
+    )
+    p.add_argument("--out", required=True, help="output CSV")
+    p.set_defaults(func=cmd_generate)
+
+    p = sub.add_parser("run", help="run an experiment (or all) and rebuild the reports")
+    p.add_argument("name", help="experiment name, or all")
+    p.add_argument("--out", default="reports", help="results and reports folder (default reports)")
+    p.add_argument("--experiments", help="experiments folder (default: ./experiments)")
+    p.add_argument("--quick", action="store_true", help="reduced runs for a smoke test")
+    p.add_argument("--jobs", type=int, default=None, help="parallel processes (default: cores)")
+    p.add_argument("--rerun", action="store_true", help="rerun rows already in the results")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("report", help="rebuild the reports from a results file")
+    p.add_argument("--results", help="results CSV (default OUT/results.csv)")
+    p.add_argument("--out", default="reports", help="reports folder (default reports)")
+    p.add_argument("--experiments", help="experiments folder (default: ./experiments)")
+    p.set_defaults(func=cmd_report)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return args.func(args)
+    except ZmpBenchError as exc:
+        print(f"zmpbench: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())
