@@ -100,7 +100,7 @@ def run(
         frame = traceback.extract_tb(exc.__traceback__)[-1]
         where = f" (at {frame.filename.rsplit('/', 1)[-1]}:{frame.lineno})"
         return failed(f"{type(exc).__name__}: {exc}{where}")
-    extras.update(getattr(generator, "extras", {}) or {})
+    extras.update(generator.extras)
     return Trajectory(
         name,
         generator.get_params(),

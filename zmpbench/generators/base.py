@@ -75,6 +75,11 @@ class Generator(abc.ABC):
     def preview_samples(self) -> int | None:
         """Future reference samples needed per tick; None means the whole reference."""
 
+    @property
+    def extras(self) -> dict[str, Any]:
+        """Method-specific facts worth keeping with the run (JSON-serialisable)."""
+        return {}
+
 
 class OnlineGenerator(Generator):
     """A generator driven tick by tick with a bounded preview window."""

@@ -142,6 +142,19 @@ class HongPzcsa(LinearPreviewGenerator):
     def _design(self, model: CartTable) -> None:
         self.design = design_pzcsa(model, self.m, self.r, self.unit_dc_gain)
 
+    @property
+    def extras(self) -> dict:
+        d = self.design
+        # DC gain of r -> p_d: (1 - z_u) S_m(1), that is 1 - z_u^-m (1 with unit_dc_gain)
+        dc_gain = float((1.0 - d.z_u) * d.omega.sum())
+        return {
+            "z_u": d.z_u,
+            "z_s": d.z_s,
+            "poles": d.poles.tolist(),
+            "K": d.K.tolist(),
+            "dc_gain": dc_gain,
+        }
+
     def _next_rows(self, space: RowSpace) -> dict[str, np.ndarray]:
         d, B, C = self.design, self.model.B, self.model.C
         x = space.state("c", "cd", "cdd")

@@ -167,3 +167,235 @@ def overview_section(rows: pd.DataFrame, ctx: SectionContext) -> str:
             ctx.link(f"{stem}-top.png", f"{scenario}: top view"),
         ]
     return "\n".join(parts)
+
+
+# -- the seed paper's replication -------------------------------------------------------
+PAPER_COLUMNS = {
+    "zmp_claimed_rms_m": "claimed ZMP RMS [mm]",
+    "zmp_claimed_max_m": "claimed ZMP max [mm]",
+    "zmp_rms_m": "model ZMP RMS [mm]",
+    "zmp_max_m": "model ZMP max [mm]",
+    "zmp_realized_rms_m": "realized ZMP RMS [mm]",
+    "zmp_realized_max_m": "realized ZMP max [mm]",
+    "com_rms_m": "CoM vs exact RMS [mm]",
+    "com_max_m": "CoM vs exact max [mm]",
+}
+
+
+def plan_summary(scenario: str) -> str:
+    ref = get_scenario(scenario)
+    plan = ref.plan
+    xs = [s.foot.x for s in plan.steps]
+    stride = float(np.median(np.diff(xs[:-1]))) if len(xs) > 2 else float("nan")
+    width = abs(plan.left.y - plan.right.y)
+    step = plan.steps[0]
+    return (
+        f"`{scenario}`: {len(plan.steps)} steps, stride {stride:.3g} m, step width "
+        f"{width:.3g} m, {step.single_support_s + step.double_support_s:.3g} s per step "
+        f"({step.double_support_s:.3g} s double support), {plan.standing_start_s:.3g} s "
+        f"standing first, {ref.n * ref.dt_s:.1f} s in all, {xs[-1]:.1f} m walked; "
+        f"foot {plan.foot_length_m} m x {plan.foot_width_m} m."
+    )
+
+
+@builder("paper")
+def paper_section(rows: pd.DataFrame, ctx: SectionContext) -> str:
+    ok = rows[rows["status"] == "ok"]
+    first = ok.iloc[0]
+    pz = ok[ok["generator"] == "hong-pzcsa"]
+    m = json.loads(pz.iloc[0]["params"])["m"] if len(pz) else None
+    parts = [
+        f"Model: T = {first['dt_s']} s, z_c = {first['com_height_m']} m; PZCSA order m = {m}.",
+        "",
+    ]
+    parts += [plan_summary(sc) for sc in ok["scenario"].unique()] + [""]
+    for scenario, group in ok.groupby("scenario", sort=False):
+        table = pd.DataFrame({"generator": group["generator"].to_numpy()})
+        for column, name in PAPER_COLUMNS.items():
+            table[name] = group[column].to_numpy() * MM
+        parts += [
+            f"Errors on `{scenario}` (2-D norms; claimed only where a generator "
+            "reports its own desired ZMP).",
+            "",
+            to_md(table),
+            "",
+        ]
+        parts += _paper_prose(group)
+    for scenario in ok["scenario"].unique():
+        parts += _paper_figures(ok[ok["scenario"] == scenario], scenario, ctx)
+    return "\n".join(parts)
+
+
+def _paper_prose(group: pd.DataFrame) -> list[str]:
+    by = group.set_index("generator")
+    if not {"hong-pzcsa", "pzcsa-lpf"} <= set(by.index):
+        return []
+    pz, lpf = by.loc["hong-pzcsa"], by.loc["pzcsa-lpf"]
+    ratio = pz["com_max_m"] / lpf["com_max_m"]
+    realized_cmp = "larger" if lpf["zmp_realized_max_m"] > pz["zmp_realized_max_m"] else "smaller"
+    out = [
+        f"PZCSA's desired ZMP is off the reference by up to {fmt_mm(pz['zmp_claimed_max_m'])} "
+        f"and its CoM by up to {fmt_mm(pz['com_max_m'])} from the exact solution. The "
+        f"compensation brings the claimed ZMP error to {fmt_mm(lpf['zmp_claimed_max_m'])} and "
+        f"the CoM error to {fmt_mm(lpf['com_max_m'])} ({ratio:.3g} times smaller), but the ZMP "
+        f"that its CoM positions realize is off by up to {fmt_mm(lpf['zmp_realized_max_m'])}, "
+        f"{realized_cmp} than PZCSA's realized {fmt_mm(pz['zmp_realized_max_m'])}.",
+        "",
+    ]
+    if "pzcsa-dc" in by.index:
+        dc = by.loc["pzcsa-dc"]
+        out += [
+            f"The unit-DC-gain ablation, a one-line change, reaches a claimed error of "
+            f"{fmt_mm(dc['zmp_claimed_max_m'])}, a realized error of "
+            f"{fmt_mm(dc['zmp_realized_max_m'])} and a CoM error of {fmt_mm(dc['com_max_m'])}.",
+            "",
+        ]
+    return out
+
+
+def _paper_figures(rows: pd.DataFrame, scenario: str, ctx: SectionContext) -> list[str]:
+    runs = {label: data for label, data in saved_runs(rows, ctx)}
+    by_gen = {json.loads(json.dumps(d["meta"]))["generator"]: d for d in runs.values()}
+    if "hong-pzcsa" not in by_gen:
+        return []
+    pz = by_gen["hong-pzcsa"]
+    t = pz["t"]
+    stem = scenario.replace(":", "-")
+    center = 350.0 if t[-1] > 360.0 else round(0.7 * t[-1])
+    window = (center - 2.0, center + 2.0)
+    out = []
+    # the error at the zoom centre next to its prediction z_u^-m (p_r(k+m) - p_r(0))
+    m = pz["meta"]["params"]["m"]
+    z_u = pz["meta"]["extras"]["z_u"]
+    k = int(round(center / (t[1] - t[0])))
+    zref = pz["zmp_ref"]
+    future = zref[min(k + m, len(zref) - 1)]
+    measured = zref[k] - pz["zmp_claimed"][k]
+    predicted = z_u**-m * (future - zref[0])
+    table = pd.DataFrame(
+        {
+            "axis": ["x", "y"],
+            "p_r(k) [m]": zref[k],
+            "p_r - p_d measured [m]": measured,
+            "z_u^-m p_r(k+m) predicted [m]": predicted,
+            "difference [m]": measured - predicted,
+        }
+    )
+    out += [
+        f"PZCSA error at t = {t[k]:.3f} s on `{scenario}` next to its prediction "
+        f"z_u^-m p_r(k+m) (seed eq. (6); z_u = {z_u:.7f}, m = {m}).",
+        "",
+        table.to_markdown(index=False, floatfmt=".6g"),
+        "",
+    ]
+    exact = by_gen.get("exact")
+    plots.trajectories_against_time(
+        [("hong-pzcsa", pz)],
+        ctx.figure_path(f"fig3-{stem}.png"),
+        f"Fig. 3 analogue: PZCSA (m = {m}) over the whole walk, {scenario}",
+    )
+    zoom = [("hong-pzcsa", pz)] + ([("exact", exact)] if exact is not None else [])
+    plots.trajectories_against_time(
+        zoom,
+        ctx.figure_path(f"fig4-{stem}.png"),
+        f"Fig. 4 analogue: PZCSA around {center:.0f} s",
+        window_s=window,
+    )
+    out += [
+        ctx.link(f"fig3-{stem}.png", f"Fig. 3 analogue: PZCSA over the whole walk ({scenario})"),
+        ctx.link(
+            f"fig4-{stem}.png",
+            f"Fig. 4 analogue: PZCSA around {center:.0f} s (exact CoM for reference)",
+        ),
+    ]
+    if "pzcsa-lpf" in by_gen:
+        comp = [("pzcsa-lpf", by_gen["pzcsa-lpf"])] + (
+            [("exact", exact)] if exact is not None else []
+        )
+        plots.trajectories_against_time(
+            comp,
+            ctx.figure_path(f"fig5-{stem}.png"),
+            f"Fig. 5 analogue: with the LPF compensation around {center:.0f} s",
+            window_s=window,
+        )
+        out.append(
+            ctx.link(
+                f"fig5-{stem}.png",
+                f"Fig. 5 analogue: compensated PZCSA around "
+                f"{center:.0f} s (desired ZMP is the compensated p_hat)",
+            )
+        )
+    return out
+
+
+# -- preview sweep ----------------------------------------------------------------------
+SWEEP_PANELS = [
+    ("zmp_max_m", "model ZMP error, max [m]"),
+    ("zmp_realized_max_m", "realized ZMP error, max [m]"),
+    ("com_max_m", "CoM error vs exact, max [m]"),
+]
+
+
+@builder("preview-sweep")
+def preview_sweep_section(rows: pd.DataFrame, ctx: SectionContext) -> str:
+    ok = rows[rows["status"] == "ok"]
+    parts = []
+    for scenario, group in ok.groupby("scenario", sort=False):
+        stem = scenario.replace(":", "-")
+        plots.error_against(
+            group,
+            "preview_s",
+            SWEEP_PANELS,
+            ctx.figure_path(f"{stem}.png"),
+            f"Error against preview length, {scenario}",
+            "preview [s]",
+        )
+        parts += [
+            ctx.link(
+                f"{stem}.png",
+                f"Error against preview length on {scenario} "
+                "(log scale; values below 1e-12 m are drawn at 1e-12 m)",
+            )
+        ]
+        for column, name in [
+            ("com_max_m", "CoM error vs exact, max [mm]"),
+            ("zmp_max_m", "model ZMP error, max [mm]"),
+            ("zmp_realized_max_m", "realized ZMP error, max [mm]"),
+        ]:
+            pivot = group.pivot_table(index="generator", columns="preview_s", values=column) * MM
+            pivot.columns = [f"{c:.2f} s" for c in pivot.columns]
+            parts += [
+                f"{name} on `{scenario}`, against preview.",
+                "",
+                pivot.reset_index().to_markdown(index=False, floatfmt=".3g"),
+                "",
+            ]
+        parts += _sweep_prose(group, scenario)
+    return "\n".join(parts)
+
+
+def _sweep_prose(group: pd.DataFrame, scenario: str) -> list[str]:
+    gens = set(group["generator"])
+    if not {"hong-pzcsa", "pzcsa-lpf"} <= gens:
+        return []
+    com = group.pivot_table(index="preview_s", columns="generator", values="com_max_m")
+    real = group.pivot_table(index="preview_s", columns="generator", values="zmp_realized_max_m")
+    ratio = com["hong-pzcsa"] / com["pzcsa-lpf"]
+    shortest = com.index.min()
+    target = com.loc[shortest, "pzcsa-lpf"]
+    reach = com.index[com["hong-pzcsa"] <= target]
+    reach_text = (
+        f"plain PZCSA first matches that at {reach.min():.2f} s of preview"
+        if len(reach)
+        else f"plain PZCSA does not match that within the {com.index.max():.2f} s swept"
+    )
+    better = int((real["pzcsa-lpf"] < real["hong-pzcsa"]).sum())
+    lo, hi = f"{ratio.min():.3g}", f"{ratio.max():.3g}"
+    factor = f"{lo} at every preview swept" if lo == hi else f"{lo} to {hi} across the previews"
+    return [
+        f"On `{scenario}` the compensation divides PZCSA's CoM error by {factor}. At the shortest "
+        f"preview ({shortest:.2f} s) the compensated CoM error is {fmt_mm(target)}; "
+        f"{reach_text}. The realized ZMP error of the compensated pattern is lower than "
+        f"PZCSA's at {better} of {len(real)} previews.",
+        "",
+    ]
