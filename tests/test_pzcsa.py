@@ -6,8 +6,7 @@ import pytest
 from zmpbench import make, run
 from zmpbench.errors import ShortStandingWarning
 from zmpbench.generators.pzcsa import design_pzcsa
-from zmpbench.runner import padded_reference
-from zmpbench.scenarios import build_reference, get_scenario, straight_steps
+from zmpbench.scenarios import build_reference, get_scenario, pad_end, straight_steps
 
 
 def test_closed_loop_poles_and_zeros(model):
@@ -43,7 +42,7 @@ def test_error_identity(model, spec, m):
     traj = run(make("hong-pzcsa", m=m), ref, model)
     assert traj.ok, traj.error
     z_u = traj.extras["z_u"]
-    future = padded_reference(ref.zmp, m)[m : m + ref.n]
+    future = pad_end(ref.zmp, m)[m : m + ref.n]
     predicted = ref.zmp - z_u**-m * future
     interior = slice(0, ref.n - m - 1)
     assert np.abs(traj.zmp_claimed[interior] - predicted[interior]).max() < 1e-9

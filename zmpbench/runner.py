@@ -1,8 +1,9 @@
 """Drive a generator over a reference and collect a :class:`Trajectory`.
 
 The runner owns the reference: at tick k an online generator receives a fresh copy of the
-window [k, k + preview] of the reference (padded at the end with its last value), so it
-can never read further ahead than it declares. Failures never escape: a generator that
+window [k, k + preview] of the reference (padded at the end with its last value; see
+:class:`zmpbench.scenarios.WindowSource`), so it can never read further ahead than it
+declares. Failures never escape: a generator that
 raises or returns wrong shapes or non-finite values gives a Trajectory with
 ``status="failed"`` and the error message.
 """
@@ -12,7 +13,6 @@ from __future__ import annotations
 import time
 import traceback
 import warnings
-from collections.abc import Callable
 
 import numpy as np
 
@@ -22,27 +22,16 @@ from zmpbench.model import CartTable
 from zmpbench.scenarios import Reference
 from zmpbench.trajectory import Trajectory
 
-#: a window provider: (reference ZMP padded, tick k, preview) -> window; replaceable by
-#: scenarios whose plan changes during the walk
-WindowFn = Callable[[int, int], np.ndarray]
-
-
-def padded_reference(zmp: np.ndarray, preview: int) -> np.ndarray:
-    """The reference (n, 2) followed by ``preview`` copies of its last sample."""
-    return np.vstack([zmp, np.repeat(zmp[-1:], preview, axis=0)])
-
 
 def run(
     generator: Generator,
     reference: Reference,
     model: CartTable | None = None,
-    window_fn: WindowFn | None = None,
 ) -> Trajectory:
     """Run ``generator`` on ``reference``; never raises for a failing generator.
 
     model : cart-table model; its dt_s must equal the reference's (default: the
     reference's dt with the default height and gravity).
-    window_fn : optional (k, preview) -> (preview + 1, 2) window provider (replanning).
     """
     model = model or CartTable(dt_s=reference.dt_s)
     if abs(model.dt_s - reference.dt_s) > 1e-12:
@@ -87,7 +76,7 @@ def run(
             elif isinstance(generator, OnlineGenerator):
                 setup_s = time.perf_counter() - t0
                 preview = int(generator.preview_samples)
-                step_s, claimed = _run_online(generator, name, reference, preview, com, window_fn)
+                step_s, claimed = _run_online(generator, name, reference, preview, com)
             else:
                 raise GeneratorFailure(f"{type(generator).__name__} is neither online nor offline")
         messages = [str(w.message) for w in caught]
@@ -133,7 +122,6 @@ def _run_online(
     reference: Reference,
     preview: int,
     com: np.ndarray,
-    window_fn: WindowFn | None,
 ) -> tuple[np.ndarray, np.ndarray | None]:
     n = reference.n
     if preview < 0:
@@ -146,22 +134,29 @@ def _run_online(
             ShortStandingWarning,
             stacklevel=3,
         )
-    padded = padded_reference(reference.zmp, preview)
-    if window_fn is None:
-
-        def window_fn(k: int, p: int) -> np.ndarray:
-            return padded[k : k + p + 1].copy()
-
+    needs_support = generator.needs_support
+    if needs_support and reference.polygon_index is None:
+        raise GeneratorFailure(
+            f"{name!r} needs support polygons, and reference {reference.name!r} has none"
+        )
+    source = reference.window_source(preview, support=needs_support)
     step_s = np.empty(n)
     claimed = np.full((n, 2), np.nan)
     has_claim = True
     generator.reset(reference.x0.copy(), reference.zmp[0].copy())
     clock = time.perf_counter_ns
+    step = generator.step
     for k in range(n):
-        window = window_fn(k, preview)
-        t0 = clock()
-        state, zmp = generator.step(window)
-        step_s[k] = clock() - t0
+        window = source.zmp(k)
+        if needs_support:
+            support = source.support(k)
+            t0 = clock()
+            state, zmp = step(window, support)
+            step_s[k] = clock() - t0
+        else:
+            t0 = clock()
+            state, zmp = step(window)
+            step_s[k] = clock() - t0
         if np.shape(state) != (3, 2):
             raise GeneratorFailure(
                 f"tick {k}: CoM state has shape {np.shape(state)}, expected (3, 2)"

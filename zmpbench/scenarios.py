@@ -21,12 +21,15 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 
 from zmpbench.errors import ScenarioError
 
 CONVENTIONS = ("ramped", "stepped")
+#: most edges a support polygon has (the hull of two rectangles)
+MAX_EDGES = 8
 
 
 @dataclass(frozen=True)
@@ -138,6 +141,62 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
     return np.array(lower[:-1] + upper[:-1])
 
 
+def halfplanes(polygon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit outward normals H (MAX_EDGES, 2) and offsets h (MAX_EDGES,) of a CCW polygon.
+
+    A point z is inside when H z <= h; unused rows are 0 z <= 1 (always true).
+    """
+    a = np.asarray(polygon, dtype=float)
+    if a.shape[0] > MAX_EDGES:
+        raise ScenarioError(f"support polygon has {a.shape[0]} edges, at most {MAX_EDGES}")
+    edge = np.roll(a, -1, axis=0) - a
+    normal = np.stack([edge[:, 1], -edge[:, 0]], axis=1)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    H = np.zeros((MAX_EDGES, 2))
+    h = np.ones(MAX_EDGES)
+    H[: a.shape[0]] = normal
+    h[: a.shape[0]] = np.einsum("ij,ij->i", normal, a)
+    return H, h
+
+
+class SupportWindow(NamedTuple):
+    """Support polygons of a window's samples as half-planes H z <= h.
+
+    H : (preview + 1, MAX_EDGES, 2) unit outward normals; h : (preview + 1, MAX_EDGES) [m].
+    """
+
+    H: np.ndarray
+    h: np.ndarray
+
+
+def pad_end(values: np.ndarray, preview: int) -> np.ndarray:
+    """values (n, ...) followed by ``preview`` copies of its last entry."""
+    return np.concatenate([values, np.repeat(values[-1:], preview, axis=0)])
+
+
+class WindowSource:
+    """What a generator may see at tick k: the samples k .. k + preview, copied.
+
+    The reference is padded at its end with its last value. A scenario whose plan changes
+    during the walk provides a subclass that shows the plan as known at tick k.
+    """
+
+    def __init__(self, reference: Reference, preview: int, support: bool = False) -> None:
+        self.preview = preview
+        self._zmp = pad_end(reference.zmp, preview)
+        if support:
+            H, h = reference.support_halfplanes()
+            self._H, self._h = pad_end(H, preview), pad_end(h, preview)
+
+    def zmp(self, k: int) -> np.ndarray:
+        """(preview + 1, 2) reference ZMP of ticks k .. k + preview [m]."""
+        return self._zmp[k : k + self.preview + 1].copy()
+
+    def support(self, k: int) -> SupportWindow:
+        sl = slice(k, k + self.preview + 1)
+        return SupportWindow(self._H[sl].copy(), self._h[sl].copy())
+
+
 @dataclass
 class Reference:
     """A reference ZMP trajectory sampled at ``dt_s``, with its support polygons.
@@ -188,6 +247,19 @@ class Reference:
         """Number of leading samples equal to zmp[0] (the reference's first change)."""
         moved = np.any(np.abs(self.zmp - self.zmp[0]) > 1e-12, axis=1)
         return int(np.argmax(moved)) if moved.any() else self.n
+
+    def support_halfplanes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per-sample support polygons as half-planes: H (n, MAX_EDGES, 2), h (n, MAX_EDGES)."""
+        if self.polygon_index is None:
+            raise ScenarioError(f"reference {self.name!r} has no support polygons")
+        planes = [halfplanes(p) for p in self.polygons]
+        H = np.stack([p[0] for p in planes])[self.polygon_index]
+        h = np.stack([p[1] for p in planes])[self.polygon_index]
+        return H, h
+
+    def window_source(self, preview: int, support: bool = False) -> WindowSource:
+        """The windows a generator with this preview sees, tick by tick."""
+        return WindowSource(self, preview, support)
 
     def with_initial_state(self, x0: np.ndarray, name: str | None = None) -> Reference:
         """A copy of this reference starting from another CoM state (3, 2)."""

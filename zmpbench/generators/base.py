@@ -82,7 +82,14 @@ class Generator(abc.ABC):
 
 
 class OnlineGenerator(Generator):
-    """A generator driven tick by tick with a bounded preview window."""
+    """A generator driven tick by tick with a bounded preview window.
+
+    A generator whose class sets ``needs_support = True`` is called as
+    ``step(window, support)`` with the :class:`zmpbench.scenarios.SupportWindow` of the
+    same samples.
+    """
+
+    needs_support: ClassVar[bool] = False
 
     @property
     @abc.abstractmethod
