@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from zmpbench import __version__
+from zmpbench.errors import MissingDependency
 from zmpbench.generators.base import make
 from zmpbench.generators.exact import exact_com
 from zmpbench.metrics import trajectory_metrics
@@ -58,7 +59,8 @@ def reference_and_exact(scenario: str, model: CartTable) -> tuple[Reference, np.
 
 
 def evaluate(job: Job) -> dict[str, Any]:
-    """Run one job and return its results row (status 'failed' on any error)."""
+    """Run one job and return its results row (status 'failed' on any error, 'skipped'
+    when an optional dependency is missing)."""
     row: dict[str, Any] = {
         "experiment": job.experiment,
         "scenario": job.scenario,
@@ -72,6 +74,9 @@ def evaluate(job: Job) -> dict[str, Any]:
     try:
         reference, exact_states = reference_and_exact(job.scenario, job.model)
         generator = make(job.generator, **job.params)
+    except MissingDependency as exc:
+        row.update(status="skipped", error=str(exc))
+        return row
     except Exception as exc:
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}")
         return row
@@ -166,7 +171,7 @@ def execute(
     if n_jobs <= 1 or len(todo) <= 1:
         for i, job in enumerate(todo, 1):
             row = evaluate(job)
-            failed += row.get("status") != "ok"
+            failed += row.get("status") == "failed"
             append_rows(results_path, [row])
             if progress:
                 progress(i, failed, len(todo))
@@ -175,7 +180,7 @@ def execute(
             futures = [pool.submit(evaluate, job) for job in todo]
             for i, future in enumerate(as_completed(futures), 1):
                 row = future.result()
-                failed += row.get("status") != "ok"
+                failed += row.get("status") == "failed"
                 append_rows(results_path, [row])
                 if progress:
                     progress(i, failed, len(todo))

@@ -1,7 +1,8 @@
 """Command line: ``python -m zmpbench {list,generate,run,report}``.
 
-Exit codes: 0 success; 1 some benchmark runs (or the generated trajectory) failed, the
-others were kept; 2 a usage or input error (one line on stderr, no traceback).
+Exit codes: 0 success (runs skipped for a missing optional package included); 1 some
+benchmark runs (or the generated trajectory) failed, the others were kept; 2 a usage or
+input error (one line on stderr, no traceback).
 """
 
 from __future__ import annotations

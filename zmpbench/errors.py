@@ -26,6 +26,13 @@ class ParameterError(ZmpBenchError, ValueError):
     """An unknown generator parameter or a parameter value out of range."""
 
 
+class MissingDependency(ZmpBenchError, ImportError):
+    """An optional package a generator (or one of its back ends) needs is not installed.
+
+    A benchmark run that meets it is recorded as ``skipped``, not ``failed``.
+    """
+
+
 class GeneratorFailure(ZmpBenchError, RuntimeError):
     """A generator returned something the runner cannot accept (shape, NaN)."""
 

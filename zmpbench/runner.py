@@ -16,7 +16,7 @@ import warnings
 
 import numpy as np
 
-from zmpbench.errors import GeneratorFailure, ShortStandingWarning
+from zmpbench.errors import GeneratorFailure, MissingDependency, ShortStandingWarning
 from zmpbench.generators.base import Generator, OfflineGenerator, OnlineGenerator
 from zmpbench.model import CartTable
 from zmpbench.scenarios import Reference
@@ -46,21 +46,11 @@ def run(
     extras: dict = {}
     name = generator.id or type(generator).__name__
 
-    def failed(message: str) -> Trajectory:
+    def result(status: str, message: str = "") -> Trajectory:
         return Trajectory(
-            name,
-            generator.get_params(),
-            reference.name,
-            t,
-            com,
-            claimed,
-            preview,
-            setup_s,
-            step_s,
-            "failed",
-            message,
-            extras,
-        )
+            name, generator.get_params(), reference.name, t, com, claimed, preview,
+            setup_s, step_s, status, message, extras,
+        )  # fmt: skip
 
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -85,25 +75,14 @@ def run(
         for w in caught:
             if issubclass(w.category, ShortStandingWarning):
                 warnings.warn(w.message, ShortStandingWarning, stacklevel=2)
+        extras.update(generator.extras)
+    except MissingDependency as exc:  # an optional package: the run is skipped, not failed
+        return result("skipped", str(exc))
     except Exception as exc:  # failure isolation: everything becomes a failed result
         frame = traceback.extract_tb(exc.__traceback__)[-1]
         where = f" (at {frame.filename.rsplit('/', 1)[-1]}:{frame.lineno})"
-        return failed(f"{type(exc).__name__}: {exc}{where}")
-    extras.update(generator.extras)
-    return Trajectory(
-        name,
-        generator.get_params(),
-        reference.name,
-        t,
-        com,
-        claimed,
-        preview,
-        setup_s,
-        step_s,
-        "ok",
-        "",
-        extras,
-    )
+        return result("failed", f"{type(exc).__name__}: {exc}{where}")
+    return result("ok")
 
 
 def _check_array(what: str, value: object, shape: tuple[int, ...]) -> np.ndarray:

@@ -20,7 +20,8 @@ class Trajectory:
     setup_s : time spent in setup (gains, factorisations) [s]; for an offline generator
         also the whole solve.
     step_s : (n,) time of each online call [s], or None for an offline generator.
-    status : "ok" or "failed"; error : the failure's message ("" when ok).
+    status : "ok", "failed", or "skipped" (an optional dependency is missing);
+        error : the failure's or skip's message ("" when ok).
     extras : method-specific data (solver statuses, warnings, ...), JSON-serialisable.
     """
 

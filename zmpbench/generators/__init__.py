@@ -1,6 +1,6 @@
 """Built-in generators; importing this package registers them."""
 
-from zmpbench.generators import exact, kajita, pzcsa, pzcsa_dc, pzcsa_lpf  # noqa: F401
+from zmpbench.generators import exact, kajita, mpc, pzcsa, pzcsa_dc, pzcsa_lpf  # noqa: F401
 from zmpbench.generators.base import (
     Generator,
     OfflineGenerator,

@@ -399,3 +399,196 @@ def _sweep_prose(group: pd.DataFrame, scenario: str) -> list[str]:
         f"PZCSA's at {better} of {len(real)} previews.",
         "",
     ]
+
+
+# -- linear MPC --------------------------------------------------------------------------
+def params_of(rows: pd.DataFrame) -> pd.DataFrame:
+    """The JSON params column expanded into columns (missing: NaN)."""
+    expanded = pd.DataFrame([json.loads(p) for p in rows["params"]], index=rows.index)
+    return rows.join(expanded.add_prefix("param_"))
+
+
+@builder("mpc")
+def mpc_section(rows: pd.DataFrame, ctx: SectionContext) -> str:
+    ok = params_of(rows[rows["status"] == "ok"])
+    parts = []
+    sweep = ok[ok["param_horizon"].notna()] if "param_horizon" in ok else ok.iloc[0:0]
+    if not sweep.empty:
+        constrained = sweep["param_constraints"].map(lambda v: v is not False)
+        capture = sweep.get("param_terminal", pd.Series(index=sweep.index)).eq("capture")
+        variant = np.where(constrained, "constrained", "unconstrained")
+        sweep = sweep.assign(constraints=np.where(capture, variant + " + capture", variant))
+        for scenario, group in sweep.groupby("scenario", sort=False):
+            stem = scenario.replace(":", "-")
+            plots.error_against(
+                group,
+                "preview_s",
+                [
+                    ("zmp_realized_max_m", "realized ZMP error, max [m]"),
+                    ("support_violation_max_m", "support violation, max [m]"),
+                    ("com_max_m", "CoM error vs exact, max [m]"),
+                ],
+                ctx.figure_path(f"horizon-{stem}.png"),
+                f"mpc against horizon, {scenario}",
+                "horizon [s]",
+                group="constraints",
+            )
+            parts.append(
+                ctx.link(
+                    f"horizon-{stem}.png",
+                    f"mpc against horizon on {scenario} "
+                    "(log scale; values below 1e-12 m are drawn at 1e-12 m)",
+                )
+            )
+        table = (
+            sweep.pivot_table(
+                index=["scenario", "constraints"],
+                columns="preview_s",
+                values="support_violation_max_m",
+            )
+            * MM
+        )
+        table.columns = [f"{c:.1f} s" for c in table.columns]
+        parts += [
+            "Support violation of the realized ZMP, max [mm], against horizon.",
+            "",
+            table.reset_index().to_markdown(index=False, floatfmt=".3g"),
+            "",
+        ]
+        table = (
+            sweep.pivot_table(
+                index=["scenario", "constraints"], columns="preview_s", values="zmp_realized_max_m"
+            )
+            * MM
+        )
+        table.columns = [f"{c:.1f} s" for c in table.columns]
+        parts += [
+            "Realized ZMP error, max [mm], against horizon.",
+            "",
+            table.reset_index().to_markdown(index=False, floatfmt=".3g"),
+            "",
+        ]
+        parts += _mpc_constraint_prose(sweep)
+    backends = ok[ok["param_solver"].notna()] if "param_solver" in ok else ok.iloc[0:0]
+    if not backends.empty:
+        parts += _backend_section(backends, rows, ctx)
+    runs = saved_runs(
+        ok[(ok["params"] == "{}") | (ok.get("param_solver") == "osqp")].drop_duplicates("scenario"),
+        ctx,
+    )
+    for label_, data in runs[:1]:
+        scenario = data["meta"]["scenario"]
+        stem = scenario.replace(":", "-")
+        plots.top_view(
+            get_scenario(scenario),
+            [(label_, data)],
+            ctx.figure_path(f"top-{stem}.png"),
+            f"{label_} on {scenario}",
+        )
+        parts.append(
+            ctx.link(
+                f"top-{stem}.png", f"{label_} on {scenario}: footprints, reference ZMP and CoM path"
+            )
+        )
+    return "\n".join(parts)
+
+
+def _mpc_constraint_prose(sweep: pd.DataFrame) -> list[str]:
+    out = []
+    diverged = sweep[sweep["com_max_m"] > 1.0]
+    for variant, group in sweep.groupby("constraints"):
+        bad = sorted(diverged.loc[diverged["constraints"] == variant, "preview_s"].unique())
+        stable = group[~group.index.isin(diverged.index)]
+        text = (
+            f"`{variant}`: diverges (CoM error above 1 m) at horizons of "
+            f"{', '.join(f'{h:.1f}' for h in bad)} s; "
+            if bad
+            else f"`{variant}`: "
+        )
+        if len(stable):
+            text += (
+                f"where it stays bounded the realized ZMP leaves the support polygon by "
+                f"at most {fmt_mm(stable['support_violation_max_m'].max())} and its CoM "
+                f"error against `exact` is at most {fmt_mm(stable['com_max_m'].max())}."
+            )
+        else:
+            text += "it diverges at every horizon swept."
+        out += [text, ""]
+    return out
+
+
+def _backend_section(backends: pd.DataFrame, rows: pd.DataFrame, ctx: SectionContext) -> list[str]:
+    def failed_ticks(extras: str) -> int:
+        try:
+            return int(json.loads(extras).get("failed_ticks", 0))
+        except (TypeError, ValueError):
+            return 0
+
+    backends = backends.assign(failed_ticks=backends["extras"].map(failed_ticks))
+    agg = backends.groupby("param_solver").agg(
+        tick_median_us=("step_us_median", "median"),
+        tick_p99_us=("step_us_p99", "median"),
+        tick_max_us=("step_us_max", "max"),
+        setup_ms=("setup_ms", "median"),
+        failed_ticks=("failed_ticks", "sum"),
+        com_max_mm=("com_max_m", "max"),
+        zmp_realized_max_mm=("zmp_realized_max_m", "max"),
+        runs=("scenario", "count"),
+    )
+    agg["com_max_mm"] *= MM
+    agg["zmp_realized_max_mm"] *= MM
+    if "osqp" in agg.index:
+        agg["median / osqp"] = agg["tick_median_us"] / agg.loc["osqp", "tick_median_us"]
+    # spread of the CoM between back ends on the scenario whose trajectories are saved
+    spread = _backend_spread(backends, ctx)
+    if spread is not None:
+        agg["CoM vs active-set [mm]"] = spread * MM
+    agg = agg.sort_values("tick_median_us")
+    skipped = rows[(rows["status"] == "skipped") & rows["params"].str.contains("solver")]
+    n_sc = backends["scenario"].nunique()
+    parts = [
+        f"QP back ends on the same problems ({n_sc} scenarios, constraints on, 16 steps): "
+        "per-tick time (median of the scenarios' medians and p99s, max of the maxima), "
+        "set-up time, failed ticks and the errors they reach.",
+        "",
+        agg.reset_index()
+        .rename(columns={"param_solver": "solver"})
+        .to_markdown(index=False, floatfmt=".3g"),
+        "",
+    ]
+    if len(skipped):
+        names = sorted({json.loads(p)["solver"] for p in skipped["params"]})
+        parts += [f"Not installed here, so skipped: {', '.join(names)}.", ""]
+    ranked = [f"{s} ({agg.loc[s, 'tick_median_us']:.3g} us)" for s in agg.index]
+    parts += [f"Median per-tick time, fastest first: {', '.join(ranked)}.", ""]
+    fig_path = ctx.figure_path("backends.png")
+    fig, ax = plots.plt.subplots(figsize=(8, 4))
+    order = agg.index.tolist()
+    y = np.arange(len(order))
+    ax.scatter(agg["tick_median_us"], y, label="median", zorder=3)
+    ax.scatter(agg["tick_p99_us"], y, marker="|", s=200, label="p99", zorder=3)
+    ax.scatter(agg["tick_max_us"], y, marker="x", label="max", zorder=3)
+    ax.set_yticks(y, order)
+    ax.set_xscale("log")
+    ax.set_xlabel("time per tick [us] (log)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title("mpc per-tick time by QP back end")
+    plots.save(fig, fig_path)
+    parts.append(ctx.link("backends.png", "Per-tick time of mpc by QP back end"))
+    return parts
+
+
+def _backend_spread(backends: pd.DataFrame, ctx: SectionContext) -> pd.Series | None:
+    """Max CoM distance of each back end's run from an active-set solver's, where saved."""
+    saved = {}
+    for _, row in backends.iterrows():
+        name = row.get("trajectory_file")
+        if isinstance(name, str) and ctx.trajectory_path(name).exists():
+            saved[row["param_solver"]] = load_trajectory(ctx.trajectory_path(name))["com"]
+    anchor = next((s for s in ("quadprog", "daqp") if s in saved), None)
+    if anchor is None:
+        return None
+    return pd.Series(
+        {s: float(np.abs(c[:, 0] - saved[anchor][:, 0]).max()) for s, c in saved.items()}
+    )

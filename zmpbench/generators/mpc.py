@@ -1,0 +1,367 @@
+"""Linear model predictive control of the ZMP (Wieber 2006 style), re-solved every tick.
+
+Multi-rate horizon. The prediction runs on the jerk model over intervals
+tau = [dt, Tm - dt, Tm, ..., Tm] (Tm = ``mpc_dt_s``, ``horizon`` intervals of Tm in all,
+so the samples fall on t + dt, t + Tm, ..., t + N Tm): the first interval is the control
+tick itself, so the first planned jerk is exactly what is applied before the next solve
+(with Tm = dt the horizon is N intervals of dt). Applying a 0.1 s plan's first jerk for
+5 ms instead makes the receding-horizon loop unstable for small jerk weights.
+
+The QP over both axes is
+
+    min  sum_j tau_j/Tm [ q_zmp/2 |z_j - z_ref,j|^2 + r_jerk/2 |J_j|^2 + q_vel/2 |v_j - v_ref,j|^2 ]
+    s.t. H_j z_j <= h_j - margin_m        for every predicted sample j (constraints=True)
+
+and, with ``terminal="capture"``, the capturability condition xi_N = z_N at the horizon's
+end (the divergent component of motion xi = c + c'/w rests on the last planned ZMP, so
+the CoM can stop there). Without it (the default, as in Wieber 2006) horizons below ~1 s
+let the receding-horizon loop diverge; with it they stay bounded, at about twice the
+OSQP iterations per tick (the equality rows are dense).
+
+J is the jerk (``jerk_term="jerk"``, Wieber 2006) or its increment from the previous jerk
+(``jerk_term="increment"``, the cost of Kajita 2003 and of the seed), v the CoM velocity
+and v_ref the reference ZMP's velocity, and H_j z <= h_j the support polygon of sample j:
+a yawed foot rectangle couples x and y, the convex hull of both feet in double support.
+The weights tau_j/Tm make the sums approximate integrals.
+
+Condensing. The decision variables are the predicted ZMPs z_j, not the jerks: the jerk
+that moves the ZMP to z_{j+1} is u_j = (z_{j+1} - C A x_j) / (C B), and the state follows.
+It is the same QP (a change of variables, METHODS.md section 5's Pzu is its inverse), but
+its Hessian is well conditioned (condition number ~16 against ~1e6 in the jerks for the
+defaults), which is what a first-order solver like OSQP needs, and each constraint row
+has two nonzeros with bounds independent of the state. The whole formulation is written
+once with CasADi; the Hessian and the linear maps from the parameters to the gradient and
+to the planned jerks are extracted at setup. Each tick updates the gradient and the
+bounds and, only when the predicted samples' support polygons changed, the values of the
+constraint matrix (its sparsity is fixed).
+
+When a QP fails (infeasible, iteration limit, a back end's error), the tick applies the
+previous plan shifted by the time since it was computed (zero jerk past its end); the
+failure is counted in the trajectory's extras (``failed_ticks``, ``solver_status``).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+from zmpbench.errors import ParameterError
+from zmpbench.generators.base import OnlineGenerator, check_choice, check_positive, register
+from zmpbench.model import CartTable
+from zmpbench.qp import QpBackend, make_backend
+from zmpbench.scenarios import MAX_EDGES, SupportWindow
+
+#: OSQP settings of the direct back end beyond the tolerances: for this well-conditioned
+#: QP a smaller initial step rho and a residual check every other iteration (a check costs
+#: about two iterations here) take the median solve from ~55 us to ~37 us on the turn
+#: walk; measured in experiments/mpc, not assumed.
+OSQP_SETTINGS = {"rho": 0.03, "check_termination": 2}
+
+
+def horizon_intervals(dt_s: float, ratio: int, horizon: int) -> np.ndarray:
+    """Interval lengths [s] of the multi-rate horizon (see the module docstring)."""
+    if ratio == 1:
+        return np.full(horizon, dt_s)
+    return np.array([dt_s, (ratio - 1) * dt_s] + [ratio * dt_s] * (horizon - 1))
+
+
+@dataclass(frozen=True)
+class MpcMatrices:
+    """The condensed QP of one horizon, variables [z_x (M), z_y (M)].
+
+    hessian (2M, 2M); gradient_map (2M, n_p) with gradient = gradient_map @ p for
+    p = [x0 (x axis, y axis), z_ref (M, x then y), previous jerk (2), v_ref (M, x then y)];
+    jerk_z (M, M), jerk_x (M, 3) per axis: planned jerks = jerk_z z + jerk_x x0;
+    dcm_z (M,), dcm_x (3,) per axis: DCM c + c'/w at the horizon's end = dcm_z z + dcm_x x0.
+    """
+
+    hessian: np.ndarray
+    gradient_map: np.ndarray
+    jerk_z: np.ndarray
+    jerk_x: np.ndarray
+    dcm_z: np.ndarray
+    dcm_x: np.ndarray
+    intervals: np.ndarray
+
+
+def mpc_matrices(
+    model: CartTable,
+    intervals: np.ndarray,
+    q_zmp: float,
+    r_jerk: float,
+    q_vel: float,
+    jerk_term: str,
+) -> MpcMatrices:
+    """Write the MPC cost with CasADi and extract its constant matrices."""
+    M, w2 = len(intervals), model.omega2
+    Tm = float(intervals.max())
+    C = ca.DM([[1.0, 0.0, -1.0 / w2]])
+    x0 = ca.SX.sym("x0", 3, 2)
+    Z = ca.SX.sym("z", M, 2)  # decision: predicted ZMPs
+    z_ref = ca.SX.sym("z_ref", M, 2)
+    u_prev = ca.SX.sym("u_prev", 1, 2)
+    v_ref = ca.SX.sym("v_ref", M, 2)
+    x, jerks, cost = x0, [], 0
+    previous = u_prev
+    for j, tau in enumerate(intervals):
+        tau = float(tau)
+        A = ca.DM([[1, tau, tau * tau / 2], [0, 1, tau], [0, 0, 1]])
+        B = ca.DM([tau**3 / 6, tau**2 / 2, tau])
+        u = (Z[j, :] - ca.mtimes(C, ca.mtimes(A, x))) / float(ca.mtimes(C, B))
+        x = ca.mtimes(A, x) + ca.mtimes(B, u)
+        jerk_cost = u if jerk_term == "jerk" else u - previous
+        previous = u
+        cost += (
+            tau
+            / Tm
+            * (
+                q_zmp / 2 * ca.sumsqr(Z[j, :] - z_ref[j, :])
+                + r_jerk / 2 * ca.sumsqr(jerk_cost)
+                + q_vel / 2 * ca.sumsqr(x[1, :] - v_ref[j, :])
+            )
+        )
+        jerks.append(u)
+    U = ca.vertcat(*jerks)  # (M, 2)
+    z = ca.vec(Z)
+    p = ca.vertcat(ca.vec(x0), ca.vec(z_ref), ca.vec(u_prev), ca.vec(v_ref))
+    hessian, gradient = ca.hessian(cost, z)
+    gradient_at_zero = ca.substitute(gradient, z, ca.DM.zeros(z.shape))
+    dcm = x[0, 0] + x[1, 0] / np.sqrt(w2)  # divergent component at the horizon's end
+    evaluate = ca.Function(
+        "mpc_matrices",
+        [],
+        [
+            hessian,
+            ca.jacobian(gradient_at_zero, p),
+            ca.jacobian(U[:, 0], Z[:, 0]),
+            ca.jacobian(U[:, 0], x0[:, 0]),
+            ca.jacobian(dcm, Z[:, 0]),
+            ca.jacobian(dcm, x0[:, 0]),
+        ],
+    )
+    H, G, Jz, Jx, Dz, Dx = (np.array(m.full()) for m in evaluate.call([]))
+    return MpcMatrices(H, G, Jz, Jx, Dz[0], Dx[0], np.asarray(intervals, dtype=float))
+
+
+@register("mpc")
+class LinearMpc(OnlineGenerator):
+    """Linear MPC of the ZMP with support-polygon constraints (Wieber 2006 style).
+
+    Parameters
+    ----------
+    mpc_dt_s : prediction period Tm [s], a multiple of the control period.
+    horizon : prediction steps N; the preview is N * Tm / dt samples.
+    q_zmp : weight of ZMP tracking.
+    r_jerk : weight of the jerk (or jerk increment) term.
+    q_vel : weight of CoM velocity tracking of the reference ZMP's velocity (0: off).
+    jerk_term : "jerk" (Wieber 2006) or "increment" (Kajita 2003's cost).
+    constraints : keep the ZMP of every predicted sample inside its support polygon.
+    terminal : "none", or "capture" (DCM at the horizon's end on the last planned ZMP).
+    margin_m : safety margin [m] inside the polygon's edges.
+    solver : "osqp" (direct), "casadi-osqp" (CasADi's conic interface), or any solver
+        qpsolvers finds installed (e.g. "proxqp", "daqp", "clarabel", "quadprog",
+        "highs"; "qpsolvers-osqp" for OSQP through qpsolvers).
+    eps : solver tolerance, absolute and relative where the solver has both (the variables
+        are ZMPs in metres: 1e-5 is 10 um, against OSQP's default 1e-3).
+    max_iter : iteration limit of iterative solvers.
+    """
+
+    needs_support = True
+
+    def __init__(
+        self,
+        mpc_dt_s: float = 0.1,
+        horizon: int = 16,
+        q_zmp: float = 1.0,
+        r_jerk: float = 1e-6,
+        q_vel: float = 0.0,
+        jerk_term: str = "jerk",
+        constraints: bool = True,
+        terminal: str = "none",
+        margin_m: float = 0.0,
+        solver: str = "osqp",
+        eps: float = 1e-5,
+        max_iter: int = 4000,
+    ) -> None:
+        super().__init__()
+        check_positive("mpc_dt_s", mpc_dt_s)
+        check_positive("horizon", horizon, integer=True)
+        check_positive("q_zmp", q_zmp)
+        check_positive("r_jerk", r_jerk)
+        if not isinstance(q_vel, int | float) or q_vel < 0:
+            raise ParameterError(f"q_vel must be a number >= 0, got {q_vel!r}")
+        check_choice("jerk_term", jerk_term, ("jerk", "increment"))
+        check_choice("terminal", terminal, ("capture", "none"))
+        if not isinstance(constraints, bool):
+            raise ParameterError(f"constraints must be true or false, got {constraints!r}")
+        if not isinstance(margin_m, int | float) or not 0 <= margin_m < 0.5:
+            raise ParameterError(f"margin_m must be a number in [0, 0.5) m, got {margin_m!r}")
+        if not isinstance(solver, str):
+            raise ParameterError(f"solver must be a string, got {solver!r}")
+        check_positive("eps", eps)
+        check_positive("max_iter", max_iter, integer=True)
+        self.mpc_dt_s = mpc_dt_s
+        self.horizon = int(horizon)
+        self.q_zmp = q_zmp
+        self.r_jerk = r_jerk
+        self.q_vel = q_vel
+        self.jerk_term = jerk_term
+        self.constraints = constraints
+        self.terminal = terminal
+        self.margin_m = margin_m
+        self.solver = solver
+        self.eps = eps
+        self.max_iter = int(max_iter)
+
+    @property
+    def preview_samples(self) -> int:
+        """horizon * mpc_dt_s / dt_s samples (known after setup)."""
+        return self.horizon * self.ratio
+
+    def setup(self, model: CartTable) -> None:
+        super().setup(model)
+        ratio = self.mpc_dt_s / model.dt_s
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ParameterError(
+                f"mpc_dt_s={self.mpc_dt_s} must be a multiple of the control period "
+                f"dt_s={model.dt_s}"
+            )
+        self.ratio = int(round(ratio))
+        intervals = horizon_intervals(model.dt_s, self.ratio, self.horizon)
+        self.mats = mpc_matrices(
+            model, intervals, self.q_zmp, self.r_jerk, self.q_vel, self.jerk_term
+        )
+        M = len(intervals)
+        # window index of each predicted sample, and the tick each interval starts at
+        self.sample_index = np.rint(np.cumsum(intervals) / model.dt_s).astype(int)
+        self.interval_start = np.r_[0, self.sample_index[:-1]]
+        P = sp.csc_matrix(self.mats.hessian)
+        A, self._lower, self._upper = self._constraint_structure(M)
+        self.backend: QpBackend = make_backend(
+            self.solver, P, A, self.eps, self.max_iter, OSQP_SETTINGS
+        )
+        self._p = np.zeros(self.mats.gradient_map.shape[1])
+
+    def _constraint_structure(self, M: int) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:
+        """The constraint matrix's fixed sparsity, and the bound vectors to fill per tick.
+
+        Rows E j + e: edge e of sample j's polygon (z_x,j and z_y,j); then, with
+        terminal="capture", one equality row per axis on (dcm_z - e_last) z = -dcm_x x0.
+        """
+        rows, cols, values = [], [], []
+        n_poly = M * MAX_EDGES if self.constraints else 0
+        if self.constraints:
+            r = np.arange(n_poly)
+            j = np.repeat(np.arange(M), MAX_EDGES)
+            rows += [r, r]
+            cols += [j, M + j]
+            values += [np.zeros(n_poly), np.zeros(n_poly)]  # filled from the polygons
+        if self.terminal == "capture":
+            row = self.mats.dcm_z.copy()
+            row[-1] -= 1.0
+            for axis in range(2):
+                rows.append(np.full(M, n_poly + axis))
+                cols.append(axis * M + np.arange(M))
+                values.append(row)
+        m = n_poly + (2 if self.terminal == "capture" else 0)
+        if m == 0:
+            return sp.csc_matrix((0, 2 * M)), None, None
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        order = sp.csc_matrix((np.arange(1.0, len(rows) + 1), (rows, cols)), shape=(m, 2 * M))
+        self._csc_order = order.data.astype(int) - 1  # coo entry of each csc entry
+        self._A_values = np.concatenate(values)
+        self._n_poly = n_poly
+        A = sp.csc_matrix(
+            (self._A_values[self._csc_order], order.indices, order.indptr), shape=order.shape
+        )
+        return A, np.full(m, -np.inf), np.full(m, np.inf)
+
+    def reset(self, x0: np.ndarray, zmp0: np.ndarray) -> None:
+        self.x = np.asarray(x0, dtype=float).copy()
+        self.u_prev = np.zeros(2)
+        self._solved: tuple[np.ndarray, np.ndarray] | None = None
+        self.plan_age = 0
+        self._last_H: np.ndarray | None = None
+        self.status: Counter[str] = Counter()
+        self.failed_ticks = 0
+        self.iterations: list[int] = []
+        self._A, self._B = self.model.A, self.model.B  # B (3, 1) broadcasts over the axes
+        self._jerk_z0, self._jerk_x0 = self.mats.jerk_z[0], self.mats.jerk_x[0]
+
+    def qp_vectors(
+        self, window: np.ndarray, support: SupportWindow | None
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, np.ndarray | None]:
+        """(q, l, u, Ax or None) of this tick's QP (l, u None without constraint rows)."""
+        idx = self.sample_index
+        M = len(idx)
+        p = self._p  # [x0 (6), z_ref (2M), u_prev (2), v_ref (2M)], preallocated
+        p[:6] = self.x.T.ravel()
+        z_ref = window[idx]
+        p[6 : 6 + M] = z_ref[:, 0]
+        p[6 + M : 6 + 2 * M] = z_ref[:, 1]
+        p[6 + 2 * M : 8 + 2 * M] = self.u_prev
+        if self.q_vel > 0:
+            v_ref = np.gradient(window, self.model.dt_s, axis=0)[idx]
+            p[8 + 2 * M :] = v_ref.T.ravel()
+        q = self.mats.gradient_map @ p
+        if self._lower is None:
+            return q, None, None, None
+        lower, upper, Ax = self._lower, self._upper, None
+        n_poly = self._n_poly
+        if self.constraints:
+            H = support.H[idx]  # (M, E, 2)
+            # unused rows read 0 z <= 1 - margin, still always true (margin_m < 0.5)
+            upper[:n_poly] = support.h[idx].ravel() - self.margin_m
+            if self._last_H is None or not np.array_equal(H, self._last_H):
+                self._A_values[:n_poly] = H[:, :, 0].ravel()
+                self._A_values[n_poly : 2 * n_poly] = H[:, :, 1].ravel()
+                Ax = self._A_values[self._csc_order]
+                self._last_H = H
+        if self.terminal == "capture":
+            lower[n_poly:] = upper[n_poly:] = -(self.mats.dcm_x @ self.x)
+        return q, lower, upper, Ax
+
+    def step(self, window: np.ndarray, support: SupportWindow | None = None):
+        state = self.x
+        q, lower, upper, Ax = self.qp_vectors(window, support)
+        result = self.backend.solve(q, lower, upper, Ax)
+        self.status[result.status] += 1
+        if result.iterations >= 0:
+            self.iterations.append(result.iterations)
+        if result.ok:
+            z = result.x.reshape(2, -1).T  # (M, 2)
+            jerk = self._jerk_z0 @ z + self._jerk_x0 @ state  # the plan's first jerk
+            self._solved = (z, state)  # the whole plan is only needed on a failure
+            self.plan_age = 0
+        else:
+            self.failed_ticks += 1
+            self._last_H = None  # resend the constraint values with the next solve
+            jerk = self.fallback_jerk()
+        self.plan_age += 1
+        self.x = self._A @ state + self._B * jerk
+        self.u_prev = jerk
+        return state, None
+
+    def fallback_jerk(self) -> np.ndarray:
+        """The last successful plan's jerk (2,) at the current tick; zero past its end."""
+        if self._solved is None or self.plan_age >= self.sample_index[-1]:
+            return np.zeros(2)
+        z, state = self._solved
+        slot = int(np.searchsorted(self.interval_start, self.plan_age, side="right")) - 1
+        return self.mats.jerk_z[slot] @ z + self.mats.jerk_x[slot] @ state
+
+    @property
+    def extras(self) -> dict:
+        out = {
+            "solver": self.solver,
+            "failed_ticks": getattr(self, "failed_ticks", 0),
+            "solver_status": dict(getattr(self, "status", {})),
+        }
+        if getattr(self, "iterations", None):
+            out["iterations_median"] = float(np.median(self.iterations))
+            out["iterations_max"] = int(np.max(self.iterations))
+        return out

@@ -1,0 +1,281 @@
+"""QP back ends for the MPC baseline: one interface over OSQP, CasADi's conic and qpsolvers.
+
+Every back end solves min 1/2 x^T P x + q^T x subject to l <= A x <= u (rows with
+l = u are equalities) for a fixed sparsity of P and A, with q, l, u and the values of A
+changing between solves, and reports whether it succeeded. OSQP runs with explicit
+tolerances (its defaults of 1e-3 are too loose for metres) and warm starts from its
+previous solution.
+"""
+
+from __future__ import annotations
+
+import abc
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from zmpbench.errors import MissingDependency, ParameterError
+
+INF = 1e20
+#: solver names qpsolvers knows, installed or not
+KNOWN_QPSOLVERS = (
+    "clarabel",
+    "cvxopt",
+    "daqp",
+    "ecos",
+    "gurobi",
+    "highs",
+    "hpipm",
+    "kvxopt",
+    "mosek",
+    "osqp",
+    "piqp",
+    "proxqp",
+    "qpalm",
+    "qpoases",
+    "qpswift",
+    "quadprog",
+    "scs",
+    "sip",
+)
+
+
+@dataclass
+class QpResult:
+    x: np.ndarray | None
+    ok: bool
+    status: str
+    iterations: int = -1
+
+
+class QpBackend(abc.ABC):
+    """A QP solver set up once for a sparsity pattern, then solved repeatedly."""
+
+    name: str = ""
+
+    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, eps: float, max_iter: int) -> None:
+        self.P = sp.csc_matrix(P)
+        self.A = sp.csc_matrix(A)
+        self.eps = eps
+        self.max_iter = max_iter
+
+    @abc.abstractmethod
+    def solve(
+        self,
+        q: np.ndarray,
+        lower: np.ndarray | None,
+        upper: np.ndarray | None,
+        Ax: np.ndarray | None,
+    ) -> QpResult:
+        """Solve with a new q and, when given, new bounds and values of A (same pattern).
+
+        lower, upper are None only when A has no rows.
+        """
+
+
+class OsqpBackend(QpBackend):
+    """OSQP through its own Python interface, warm-started."""
+
+    name = "osqp"
+
+    def __init__(self, P, A, eps, max_iter, **settings: Any) -> None:
+        super().__init__(P, A, eps, max_iter)
+        import osqp
+
+        self._osqp = osqp
+        self.solver = osqp.OSQP()
+        self.solver.setup(
+            P=sp.triu(self.P, format="csc"),
+            q=np.zeros(self.P.shape[0]),
+            A=self.A,
+            l=np.full(self.A.shape[0], -np.inf),
+            u=np.full(self.A.shape[0], np.inf),
+            eps_abs=eps,
+            eps_rel=eps,
+            max_iter=max_iter,
+            warm_starting=True,
+            polishing=settings.pop("polishing", False),
+            verbose=False,
+            **settings,
+        )
+        self._solved = osqp.SolverStatus.OSQP_SOLVED
+        # osqp 1.x's OSQP.solve() builds an info namespace on every call (~15 us here);
+        # the extension object it wraps solves the same problem without that overhead.
+        ext = getattr(self.solver, "_solver", None)
+        needed = ("update_data_vec", "update_data_mat", "solve", "info", "solution")
+        self._ext = ext if ext is not None and all(hasattr(ext, a) for a in needed) else None
+        self._infinity = float(self.solver.constant("OSQP_INFTY"))
+
+    def solve(self, q, lower, upper, Ax) -> QpResult:
+        ext = self._ext
+        if ext is None:  # the public interface, slower per call
+            given = (("q", q), ("l", lower), ("u", upper), ("Ax", Ax))
+            self.solver.update(**{k: v for k, v in given if v is not None})
+            res = self.solver.solve(raise_error=False)
+            ok = res.info.status_val == self._solved
+            return QpResult(res.x.copy() if ok else None, ok, res.info.status, int(res.info.iter))
+        if lower is not None:  # the extension takes OSQP's own infinity, as OSQP.update does
+            lower = np.maximum(lower, -self._infinity)
+            upper = np.minimum(upper, self._infinity)
+        ext.update_data_vec(q=q, l=lower, u=upper)
+        if Ax is not None:
+            ext.update_data_mat(P_x=None, P_i=None, A_x=Ax, A_i=None)
+        ext.solve()
+        info = ext.info
+        ok = info.status_val == self._solved
+        return QpResult(np.array(ext.solution.x) if ok else None, ok, info.status, int(info.iter))
+
+
+class CasadiConicBackend(QpBackend):
+    """A solver through CasADi's conic interface (``casadi.conic``), e.g. its osqp plugin."""
+
+    def __init__(self, P, A, eps, max_iter, plugin: str = "osqp") -> None:
+        super().__init__(P, A, eps, max_iter)
+        import casadi as ca
+
+        self.name = f"casadi-{plugin}"
+        self._ca = ca
+        h_sp = ca.Sparsity(self.P.shape[0], self.P.shape[1], self.P.indptr, self.P.indices)
+        a_sp = ca.Sparsity(self.A.shape[0], self.A.shape[1], self.A.indptr, self.A.indices)
+        opts: dict[str, Any] = {"error_on_fail": False}
+        if plugin == "osqp":
+            opts["osqp"] = {
+                "eps_abs": eps,
+                "eps_rel": eps,
+                "max_iter": max_iter,
+                "verbose": False,
+                "polishing": False,
+            }
+            opts["warm_start_primal"] = True
+        self.solver = ca.conic("mpc_qp", plugin, {"h": h_sp, "a": a_sp}, opts)
+        self._h = ca.DM(h_sp, self.P.data)
+        self._a_sp = a_sp
+        self._a_data = self.A.data.copy()
+        self._x0 = np.zeros(self.P.shape[0])
+
+    def solve(self, q, lower, upper, Ax) -> QpResult:
+        ca = self._ca
+        if Ax is not None:
+            self._a_data = np.asarray(Ax, dtype=float)
+        m = self.A.shape[0]
+        lba = np.full(m, -INF) if lower is None else np.maximum(lower, -INF)
+        uba = np.full(m, INF) if upper is None else np.minimum(upper, INF)
+        out = self.solver(
+            h=self._h, g=q, a=ca.DM(self._a_sp, self._a_data), lba=lba, uba=uba, x0=self._x0
+        )
+        stats = self.solver.stats()
+        ok = bool(stats.get("success", False))
+        x = np.asarray(out["x"]).ravel()
+        if ok:
+            self._x0 = x
+        return QpResult(
+            x if ok else None,
+            ok,
+            str(stats.get("return_status", "")),
+            int(stats.get("iter_count", -1)) if "iter_count" in stats else -1,
+        )
+
+
+class QpsolversBackend(QpBackend):
+    """Any solver that qpsolvers finds installed (``qpsolvers.available_solvers``)."""
+
+    #: solvers that want dense matrices
+    DENSE = {"quadprog", "daqp", "qpoases", "proxqp", "piqp", "hpipm", "qpalm_dense"}
+
+    def __init__(self, P, A, eps, max_iter, solver: str = "osqp") -> None:
+        super().__init__(P, A, eps, max_iter)
+        import qpsolvers
+
+        if solver not in qpsolvers.available_solvers:
+            known = ", ".join(available_solvers())
+            if solver in KNOWN_QPSOLVERS:
+                raise MissingDependency(
+                    f"QP solver {solver!r} is not installed (pip install 'zmpbench[solvers]'); "
+                    f"available: {known}"
+                )
+            raise ParameterError(f"unknown QP solver {solver!r}; available: {known}")
+        self.name = solver
+        self._qpsolvers = qpsolvers
+        self._dense = solver in self.DENSE
+        self._x0: np.ndarray | None = None
+        self._options = solver_options(solver, eps, max_iter)
+
+    def solve(self, q, lower, upper, Ax) -> QpResult:
+        if Ax is not None:
+            self.A = sp.csc_matrix((Ax, self.A.indices, self.A.indptr), shape=self.A.shape)
+        P = self.P.toarray() if self._dense else self.P
+        G = h = A_eq = b_eq = None
+        if lower is not None and self.A.shape[0]:
+            A = sp.csr_matrix(self.A)
+            eq = np.isfinite(lower) & (lower == upper)
+            above, below = np.isfinite(upper) & ~eq, np.isfinite(lower) & ~eq
+            G = sp.vstack([A[above], -A[below]], format="csc")
+            h = np.concatenate([upper[above], -lower[below]])
+            if eq.any():
+                A_eq, b_eq = sp.csc_matrix(A[eq]), upper[eq]
+            if self._dense:
+                G = G.toarray()
+                A_eq = A_eq.toarray() if A_eq is not None else None
+            if G.shape[0] == 0:
+                G = h = None
+        problem = self._qpsolvers.Problem(P, q, G, h, A_eq, b_eq)
+        try:
+            sol = self._qpsolvers.solve_problem(
+                problem, solver=self.name, initvals=self._x0, **self._options
+            )
+        except Exception as exc:  # a back end's own error is a failed tick, not a crash
+            return QpResult(None, False, f"{type(exc).__name__}: {exc}")
+        ok = bool(sol.found) and sol.x is not None and np.all(np.isfinite(sol.x))
+        if ok:
+            self._x0 = sol.x
+        return QpResult(sol.x if ok else None, ok, "solved" if ok else "not found")
+
+
+def solver_options(solver: str, eps: float, max_iter: int) -> dict[str, Any]:
+    """Tolerances for each qpsolvers back end, set explicitly rather than left at defaults."""
+    return {
+        "osqp": {"eps_abs": eps, "eps_rel": eps, "max_iter": max_iter, "polishing": False},
+        "proxqp": {"eps_abs": eps, "eps_rel": 0.0, "max_iter": max_iter},
+        "clarabel": {"tol_feas": eps, "tol_gap_abs": eps, "tol_gap_rel": eps, "max_iter": max_iter},
+        "highs": {
+            "primal_feasibility_tolerance": eps,
+            "dual_feasibility_tolerance": eps,
+            "output_flag": False,
+        },
+        "daqp": {"primal_tol": eps},
+        "piqp": {"eps_abs": eps, "eps_rel": eps, "max_iter": max_iter},
+        "scs": {"eps_abs": eps, "eps_rel": eps, "max_iters": max_iter},
+    }.get(solver, {})
+
+
+def available_solvers() -> list[str]:
+    """Every ``solver`` value the MPC accepts on this machine."""
+    import casadi as ca
+    import qpsolvers
+
+    names = ["osqp"]
+    if ca.has_conic("osqp"):
+        names.append("casadi-osqp")
+    names += [f"qpsolvers-{s}" if s == "osqp" else s for s in sorted(qpsolvers.available_solvers)]
+    return names
+
+
+def make_backend(
+    solver: str, P, A, eps: float, max_iter: int, osqp_settings: dict | None = None
+) -> QpBackend:
+    """Build a back end by name: 'osqp', 'casadi-<plugin>', or a qpsolvers solver name.
+
+    osqp_settings : extra OSQP settings for the direct 'osqp' back end (e.g. rho).
+    """
+    if solver == "osqp":
+        return OsqpBackend(P, A, eps, max_iter, **(osqp_settings or {}))
+    if solver.startswith("casadi-"):
+        import casadi as ca
+
+        plugin = solver.removeprefix("casadi-")
+        if not ca.has_conic(plugin):
+            raise ParameterError(f"CasADi has no conic plugin {plugin!r}")
+        return CasadiConicBackend(P, A, eps, max_iter, plugin)
+    return QpsolversBackend(P, A, eps, max_iter, solver.removeprefix("qpsolvers-"))
