@@ -12,7 +12,6 @@ import hashlib
 import json
 import sys
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,7 +24,7 @@ from zmpbench.generators.base import make
 from zmpbench.generators.exact import exact_com
 from zmpbench.metrics import trajectory_metrics
 from zmpbench.model import CartTable
-from zmpbench.results import append_rows, params_json, read_results, run_key
+from zmpbench.results import append_rows, params_json, read_results, repair_results, run_key
 from zmpbench.runner import run
 from zmpbench.scenarios import Reference, get_scenario
 from zmpbench.trajectory import Trajectory
@@ -50,7 +49,7 @@ class Job:
         return hash(self.key)
 
 
-@functools.lru_cache(maxsize=8)
+@functools.lru_cache(maxsize=64)
 def reference_and_exact(scenario: str, model: CartTable) -> tuple[Reference, np.ndarray]:
     """The scenario's reference and the exact CoM states on it (cached per process)."""
     reference = get_scenario(scenario, model.dt_s)
@@ -58,10 +57,9 @@ def reference_and_exact(scenario: str, model: CartTable) -> tuple[Reference, np.
     return reference, states
 
 
-def evaluate(job: Job) -> dict[str, Any]:
-    """Run one job and return its results row (status 'failed' on any error, 'skipped'
-    when an optional dependency is missing)."""
-    row: dict[str, Any] = {
+def base_row(job: Job) -> dict[str, Any]:
+    """The identity columns of a job's results row."""
+    return {
         "experiment": job.experiment,
         "scenario": job.scenario,
         "generator": job.generator,
@@ -71,6 +69,17 @@ def evaluate(job: Job) -> dict[str, Any]:
         "zmpbench_version": __version__,
         "run_key": job.key,
     }
+
+
+def failed_row(job: Job, message: str) -> dict[str, Any]:
+    """The row of a job that could not complete."""
+    return {**base_row(job), "status": "failed", "error": message}
+
+
+def evaluate(job: Job) -> dict[str, Any]:
+    """Run one job and return its results row (status 'failed' on any error, 'skipped'
+    when an optional dependency is missing)."""
+    row = base_row(job)
     try:
         reference, exact_states = reference_and_exact(job.scenario, job.model)
         generator = make(job.generator, **job.params)
@@ -150,16 +159,21 @@ def default_progress(done: int, failed: int, total: int) -> None:
 def execute(
     jobs: Iterable[Job],
     results_path: str | Path,
-    n_jobs: int = 1,
+    executor=None,
     rerun: bool = False,
     progress: ProgressFn | None = default_progress,
 ) -> tuple[int, int, int]:
     """Run jobs, appending each row to ``results_path`` as soon as it finishes.
 
-    Rows whose run key is already in the file are skipped unless ``rerun``; a rerun row
-    replaces the old one when the file is compacted. Returns (ran, failed, skipped).
+    executor : a :mod:`zmpbench.executors` executor (default: one local process at a time).
+    Rows whose run key is already in the file are skipped unless ``rerun`` (the newest
+    row of a key is the one reports use). Returns (ran, failed, skipped).
     """
+    from zmpbench.executors import LocalExecutor
+
+    executor = executor or LocalExecutor(1)
     jobs = list(dict.fromkeys(jobs))
+    repair_results(results_path)
     done_keys = set()
     if not rerun:
         done_keys = set(read_results(results_path)["run_key"].dropna())
@@ -168,20 +182,9 @@ def execute(
     failed = 0
     if progress and todo:
         progress(0, 0, len(todo))
-    if n_jobs <= 1 or len(todo) <= 1:
-        for i, job in enumerate(todo, 1):
-            row = evaluate(job)
-            failed += row.get("status") == "failed"
-            append_rows(results_path, [row])
-            if progress:
-                progress(i, failed, len(todo))
-    else:
-        with ProcessPoolExecutor(max_workers=n_jobs) as pool:
-            futures = [pool.submit(evaluate, job) for job in todo]
-            for i, future in enumerate(as_completed(futures), 1):
-                row = future.result()
-                failed += row.get("status") == "failed"
-                append_rows(results_path, [row])
-                if progress:
-                    progress(i, failed, len(todo))
+    for i, row in enumerate(executor.map_unordered(todo), 1):
+        failed += row.get("status") == "failed"
+        append_rows(results_path, [row])
+        if progress:
+            progress(i, failed, len(todo))
     return len(todo), failed, skipped

@@ -204,9 +204,27 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(f"{e.name}: skipping {gid}: {reason}", file=sys.stderr)
     out = Path(args.out)
     results_path = out / ("results-quick.csv" if args.quick else "results.csv")
-    n_jobs = args.jobs or os.cpu_count() or 1
-    print(f"{len(jobs)} runs in {len(chosen)} experiment(s), {n_jobs} process(es)", file=sys.stderr)
-    ran, failed, skipped = execute(jobs, results_path, n_jobs=n_jobs, rerun=args.rerun)
+    if args.timeout <= 0:
+        raise UsageError(f"--timeout must be positive, got {args.timeout}")
+    if args.scheduler:
+        from zmpbench.executors import DaskExecutor
+
+        executor = DaskExecutor(args.scheduler, args.timeout)
+        where = f"Dask scheduler {args.scheduler}"
+    else:
+        from zmpbench.executors import LocalExecutor
+
+        n_jobs = args.jobs or os.cpu_count() or 1
+        if n_jobs < 1:
+            raise UsageError(f"--jobs must be at least 1, got {n_jobs}")
+        executor = LocalExecutor(n_jobs, args.timeout)
+        where = f"{n_jobs} local process(es)"
+    print(f"{len(jobs)} runs in {len(chosen)} experiment(s) on {where}", file=sys.stderr)
+    try:
+        ran, failed, skipped = execute(jobs, results_path, executor, rerun=args.rerun)
+    finally:
+        if hasattr(executor, "close"):
+            executor.close()
     wall = time.perf_counter() - t0
     command = "zmpbench run " + args.name + (" --quick" if args.quick else "")
     info = run_info(command, wall, ran, failed, skipped)
@@ -276,6 +294,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="reduced runs for a smoke test")
     p.add_argument("--jobs", type=int, default=None, help="parallel processes (default: cores)")
     p.add_argument("--rerun", action="store_true", help="rerun rows already in the results")
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=600.0,
+        help="per-run time limit [s]; a run past it is a failed row (default 600)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        help="run on a Dask distributed cluster (needs zmpbench[dask])",
+    )
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("report", help="rebuild the reports from a results file")

@@ -6,6 +6,7 @@ unless their name carries an axis (``zmp_rms_x_m``).
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
@@ -110,13 +111,48 @@ def row_values(row: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def read_results(path: str | Path) -> pd.DataFrame:
-    """Read a results CSV written by zmpbench (rows of every experiment)."""
+def repair_results(path: str | Path) -> None:
+    """Drop a torn last line (a run killed while appending), so appends stay aligned.
+
+    Every row is appended whole, newline last; bytes after the last newline are a row
+    that did not finish being written.
+    """
     path = Path(path)
-    if not path.exists():
+    if not path.exists() or path.stat().st_size == 0:
+        return
+    with open(path, "rb+") as fh:
+        data = fh.read()
+        if not data.endswith(b"\n"):
+            fh.truncate(data.rfind(b"\n") + 1)
+
+
+def read_results(path: str | Path) -> pd.DataFrame:
+    """Read a results CSV written by zmpbench (rows of every experiment).
+
+    A torn last line is ignored, as are rows whose run key (the last column) did not
+    survive whole.
+    """
+    path = Path(path)
+    if not path.exists() or path.stat().st_size == 0:
         return empty_frame()
-    frame = pd.read_csv(path, dtype={c: t for c, t in COLUMNS.items() if t == "string"})
+    text = path.read_bytes()
+    text = text[: text.rfind(b"\n") + 1]
+    if not text.strip():
+        return empty_frame()
+    frame = pd.read_csv(io.BytesIO(text), dtype={c: t for c, t in COLUMNS.items() if t == "string"})
+    if "run_key" in frame:
+        frame = frame[frame["run_key"].map(_whole_key)]
     return to_frame(frame.to_dict("records"))
+
+
+def _whole_key(key: object) -> bool:
+    if not isinstance(key, str):
+        return False
+    try:
+        value = json.loads(key)
+    except json.JSONDecodeError:
+        return False
+    return isinstance(value, list) and len(value) == 5
 
 
 def append_rows(path: str | Path, rows: list[dict[str, Any]]) -> None:

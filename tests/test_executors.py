@@ -1,0 +1,168 @@
+"""Failure isolation, time limits, resume after SIGKILL, and the Dask executor."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from zmpbench import OnlineGenerator
+from zmpbench.bench import Job, execute
+from zmpbench.executors import LocalExecutor
+from zmpbench.generators import base
+from zmpbench.results import TIMING_COLUMNS, read_results
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+class Faulty(OnlineGenerator):
+    """A generator that misbehaves on purpose at its third tick."""
+
+    def __init__(self, mode: str = "raise") -> None:
+        super().__init__()
+        self.mode = mode
+
+    @property
+    def preview_samples(self) -> int:
+        return 5
+
+    def reset(self, x0, zmp0):
+        self.k, self.x = 0, x0.copy()
+
+    def step(self, window):
+        self.k += 1
+        if self.k == 3:
+            if self.mode == "raise":
+                raise RuntimeError("deliberate failure in the third tick")
+            if self.mode == "nan":
+                return np.full((3, 2), np.nan), None
+            if self.mode == "sleep":
+                time.sleep(60)
+        return self.x, None
+
+
+@pytest.fixture
+def faulty_registered(monkeypatch):
+    monkeypatch.setattr(base, "_REGISTRY", dict(base.registry()))
+    base.register("test-faulty")(Faulty)
+
+
+def test_failing_generators_become_failed_rows(tmp_path, faulty_registered):
+    jobs = [
+        Job("t", "straight-v1:ramped", "test-faulty", {"mode": m})
+        for m in ("raise", "nan", "sleep")
+    ]
+    jobs.append(Job("t", "straight-v1:ramped", "kajita-preview", {"preview_samples": 80}))
+    path = tmp_path / "results.csv"
+    ran, failed, skipped = execute(jobs, path, LocalExecutor(2, timeout_s=3.0), progress=None)
+    assert (ran, failed, skipped) == (4, 3, 0)
+    rows = read_results(path).set_index("params")
+    assert "deliberate failure in the third tick" in rows.loc['{"mode": "raise"}', "error"]
+    assert "not finite" in rows.loc['{"mode": "nan"}', "error"]
+    assert "timed out after 3 s" in rows.loc['{"mode": "sleep"}', "error"]
+    good = rows.loc['{"preview_samples": 80}']
+    assert good["status"] == "ok" and good["zmp_max_m"] > 0 and good["step_us_median"] > 0
+
+
+def test_a_torn_last_line_is_ignored_and_repaired(tmp_path):
+    path = tmp_path / "results.csv"
+    jobs = [
+        Job("t", "straight-v1:ramped", "kajita-preview", {"preview_samples": n}) for n in (40, 80)
+    ]
+    execute(jobs[:1], path, progress=None)
+    with open(path, "a") as fh:
+        fh.write('t,straight-v1:ramped,kajita-preview,"{')  # killed while appending
+    assert len(read_results(path)) == 1
+    ran, _, skipped = execute(jobs, path, progress=None)
+    assert (ran, skipped) == (1, 1)
+    assert len(read_results(path)) == 2
+
+
+def write_experiment(directory: Path) -> None:
+    directory.mkdir()
+    (directory / "resume.toml").write_text(
+        'title = "resume"\nscenarios = ["straight:ramped", "straight:stepped"]\n'
+        '[[runs]]\ngenerator = "kajita-preview"\n'
+        "grid = { preview_samples = [40, 60, 80, 100, 120, 140, 160, 180, 200, 220] }\n"
+    )
+
+
+def run_cli(args, **kwargs):
+    return subprocess.Popen(
+        [sys.executable, "-m", "zmpbench", *args],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        **kwargs,
+    )
+
+
+def comparable(frame: pd.DataFrame) -> pd.DataFrame:
+    frame = frame.drop(columns=list(TIMING_COLUMNS) + ["extras"]).sort_values("run_key")
+    return frame.reset_index(drop=True)
+
+
+def test_sigkill_then_rerun_loses_and_recomputes_nothing(tmp_path):
+    experiments = tmp_path / "experiments"
+    write_experiment(experiments)
+    out = tmp_path / "killed"
+    args = ["run", "resume", "--experiments", str(experiments), "--out", str(out), "--jobs", "1"]
+    proc = run_cli(args)
+    results = out / "results.csv"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if results.exists() and len(read_results(results)) >= 4:
+            break
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    before = read_results(results)
+    assert 4 <= len(before) < 20, "kill the run in the middle"
+    assert run_cli(args).wait() == 0
+    after = read_results(results)
+    assert len(after) == 20 and after["run_key"].is_unique
+    # the rows finished before the kill are still there, with their original timings
+    kept = after.set_index("run_key").loc[before["run_key"]]
+    assert np.array_equal(kept["step_us_median"].to_numpy(), before["step_us_median"].to_numpy())
+    # and the table is the uninterrupted run's
+    clean = tmp_path / "clean"
+    assert (
+        run_cli(
+            ["run", "resume", "--experiments", str(experiments), "--out", str(clean), "--jobs", "2"]
+        ).wait()
+        == 0
+    )
+    pd.testing.assert_frame_equal(
+        comparable(after), comparable(read_results(clean / "results.csv"))
+    )
+
+
+def test_dask_executor_gives_the_local_table(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    from zmpbench.executors import DaskExecutor
+
+    jobs = [
+        Job("t", sc, "kajita-preview", {"preview_samples": n})
+        for sc in ("straight-v1:ramped", "turn-v1:stepped")
+        for n in (40, 160)
+    ]
+    jobs.append(Job("t", "straight-v1:ramped", "kajita-preview", {"preview_samples": -1}))
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, host="127.0.0.1", dashboard_address=None, processes=True
+    ) as cluster:
+        executor = DaskExecutor(cluster.scheduler_address, timeout_s=60)
+        try:
+            _, failed, _ = execute(jobs, tmp_path / "dask.csv", executor, progress=None)
+        finally:
+            executor.close()
+    assert failed == 1
+    execute(jobs, tmp_path / "local.csv", LocalExecutor(2), progress=None)
+    pd.testing.assert_frame_equal(
+        comparable(read_results(tmp_path / "dask.csv")),
+        comparable(read_results(tmp_path / "local.csv")),
+    )
