@@ -48,7 +48,7 @@ def cmd_list(args: argparse.Namespace) -> int:
     from zmpbench.experiments import experiment_names, find_experiments_dir, load_experiment
     from zmpbench.generators.base import registry, unavailable
     from zmpbench.model import CartTable
-    from zmpbench.scenarios import SCENARIOS, get_scenario
+    from zmpbench.scenarios import DEFAULT_LEAD_S, PERTURBATIONS, SCENARIOS, get_scenario
 
     model = CartTable()
     rows = []
@@ -84,6 +84,15 @@ def cmd_list(args: argparse.Namespace) -> int:
             }
         )
     print(pd.DataFrame(sc_rows).to_markdown(index=False))
+    print(
+        "\nVariants: NAME+PERTURBATION perturbs the initial CoM state; replan-* scenarios take "
+        f"@LEAD_S, the announcement lead time (default {DEFAULT_LEAD_S:g} s)\n"
+    )
+    print(
+        pd.DataFrame(
+            [{"perturbation": k, "description": d} for k, (d, _) in PERTURBATIONS.items()]
+        ).to_markdown(index=False)
+    )
     try:
         directory = find_experiments_dir(args.experiments)
     except ZmpBenchError:
@@ -206,22 +215,33 @@ def cmd_run(args: argparse.Namespace) -> int:
     results_path = out / ("results-quick.csv" if args.quick else "results.csv")
     if args.timeout <= 0:
         raise UsageError(f"--timeout must be positive, got {args.timeout}")
-    if args.scheduler:
-        from zmpbench.executors import DaskExecutor
+    from zmpbench.executors import DaskExecutor, LocalExecutor
 
+    if args.scheduler:
         executor = DaskExecutor(args.scheduler, args.timeout)
         where = f"Dask scheduler {args.scheduler}"
     else:
-        from zmpbench.executors import LocalExecutor
-
         n_jobs = args.jobs or os.cpu_count() or 1
         if n_jobs < 1:
             raise UsageError(f"--jobs must be at least 1, got {n_jobs}")
         executor = LocalExecutor(n_jobs, args.timeout)
         where = f"{n_jobs} local process(es)"
-    print(f"{len(jobs)} runs in {len(chosen)} experiment(s) on {where}", file=sys.stderr)
+    # experiments that measure time run one job at a time, alone on the machine
+    alone = [job for e in chosen if e.exclusive and not args.scheduler for job in e.jobs]
+    shared = [job for job in jobs if job not in set(alone)]
+    print(
+        f"{len(jobs)} runs in {len(chosen)} experiment(s) on {where}"
+        + (f" ({len(alone)} of them one at a time)" if alone else ""),
+        file=sys.stderr,
+    )
+    ran = failed = skipped = 0
     try:
-        ran, failed, skipped = execute(jobs, results_path, executor, rerun=args.rerun)
+        for batch, runner in ((shared, executor), (alone, LocalExecutor(1, args.timeout))):
+            if batch:
+                counts = execute(batch, results_path, runner, rerun=args.rerun)
+                ran, failed, skipped = (
+                    a + b for a, b in zip((ran, failed, skipped), counts, strict=True)
+                )
     finally:
         if hasattr(executor, "close"):
             executor.close()

@@ -7,6 +7,7 @@ An experiment file::
     order = 30                     # position in REPORT.md
     report = "preview-sweep"       # report builder (zmpbench.report)
     scenarios = ["straight:ramped", "straight:stepped"]   # or ["*"]: every scenario
+    exclusive = true               # run these one at a time, alone (timing experiments)
     save_trajectories = ["hong-pzcsa"]   # generators whose trajectories figures draw
     figure_scenarios = ["straight"]      # where to save them (default: every scenario)
 
@@ -39,10 +40,11 @@ from zmpbench.bench import Job
 from zmpbench.errors import ExperimentError, ZmpBenchError
 from zmpbench.generators.base import get_class, registry, unavailable
 from zmpbench.model import CartTable
-from zmpbench.scenarios import all_scenario_ids, parse_scenario_id, scenario_id
+from zmpbench.scenarios import all_scenario_ids, parse_scenario
 
 _TOP_KEYS = {
     "title",
+    "exclusive",
     "description",
     "order",
     "report",
@@ -66,6 +68,7 @@ class Experiment:
     order: int
     report: str
     model: CartTable
+    exclusive: bool = False
     jobs: list[Job] = field(default_factory=list)
     skipped: list[tuple[str, str]] = field(default_factory=list)
 
@@ -148,7 +151,8 @@ def load_experiment(
         raise fail("runs", "needs at least one [[runs]] table")
 
     trajectory_dir = str(Path(trajectory_root) / name / "trajectories") if trajectory_root else None
-    experiment = Experiment(name, path, title, description, order, report, model)
+    exclusive = _typed(data, "exclusive", bool, False, fail)
+    experiment = Experiment(name, path, title, description, order, report, model, exclusive)
     for i, spec in enumerate(runs):
         key = f"runs[{i}]"
         if not isinstance(spec, dict):
@@ -247,7 +251,7 @@ def _scenarios(specs: list | None, key: str, fail) -> list[str]:
             out.extend(all_scenario_ids())
             continue
         try:
-            out.append(scenario_id(*parse_scenario_id(spec)))
+            out.append(str(parse_scenario(spec)))
         except ZmpBenchError as exc:
             raise fail(key, str(exc)) from None
     return list(dict.fromkeys(out))

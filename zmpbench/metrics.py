@@ -6,7 +6,9 @@
 * claimed ZMP error: p_ref - p_d for a generator that reports its own desired ZMP;
 * consistency gap: |c'' - D2c/T^2| / w^2 [m of ZMP];
 * CoM error: emitted c against the exact solution on the same reference;
-* support violation: distance of the realized ZMP outside the active support polygon.
+* support violation: distance of the realized ZMP outside the active support polygon;
+* start offset: distance of the emitted initial CoM from the initial state the scenario
+  gives (a generator that ignores a perturbed start shows it here).
 
 Error columns are the 2-D norm over x and y per sample, then RMS or max over samples.
 """
@@ -78,6 +80,7 @@ def trajectory_metrics(
     out["consistency_max_m"] = float(np.linalg.norm(gap / model.omega2, axis=1).max())
     if exact_com is not None:
         _stats("com", c - exact_com[:, 0, :], out)
+    out["start_offset_m"] = float(np.linalg.norm(traj.com[0, 0] - reference.x0[0]))
     if reference.polygon_index is not None:
         viol = support_violation(reference, realized, np.arange(1, reference.n - 1))
         out["support_violation_max_m"] = float(viol.max())

@@ -39,6 +39,7 @@ COLUMNS: dict[str, str] = {
     "com_rms_m": "float64",
     "com_max_m": "float64",
     "support_violation_max_m": "float64",
+    "start_offset_m": "float64",
     "setup_ms": "float64",
     "compute_ms": "float64",
     "step_us_median": "float64",

@@ -58,7 +58,9 @@ def run(
             t0 = time.perf_counter()
             generator.setup(model)
             if isinstance(generator, OfflineGenerator):
-                out_com, out_zmp = generator.solve(reference.zmp.copy(), reference.x0.copy())
+                # an offline method plans once, from what is known at the start
+                known = reference.known_zmp(0).copy()
+                out_com, out_zmp = generator.solve(known, reference.x0.copy())
                 setup_s = time.perf_counter() - t0
                 com[:] = _check_array("CoM states", out_com, (n, 3, 2))
                 if out_zmp is not None:

@@ -177,24 +177,55 @@ def pad_end(values: np.ndarray, preview: int) -> np.ndarray:
 class WindowSource:
     """What a generator may see at tick k: the samples k .. k + preview, copied.
 
-    The reference is padded at its end with its last value. A scenario whose plan changes
-    during the walk provides a subclass that shows the plan as known at tick k.
+    Each plan revision (the plan as known from some tick on, see :class:`Revision`) is
+    padded at its end with its last value; at tick k the window is cut from the newest
+    revision known at k, so a generator never sees a change before it is announced.
     """
 
     def __init__(self, reference: Reference, preview: int, support: bool = False) -> None:
         self.preview = preview
-        self._zmp = pad_end(reference.zmp, preview)
-        if support:
-            H, h = reference.support_halfplanes()
-            self._H, self._h = pad_end(H, preview), pad_end(h, preview)
+        self._starts = []
+        self._zmp, self._H, self._h = [], [], []
+        for revision in reference.revisions():
+            self._starts.append(revision.known_from)
+            self._zmp.append(pad_end(revision.zmp, preview))
+            if support:
+                H, h = revision.halfplanes()
+                self._H.append(pad_end(H, preview))
+                self._h.append(pad_end(h, preview))
+
+    def _revision(self, k: int) -> int:
+        i = len(self._starts) - 1
+        while self._starts[i] > k:
+            i -= 1
+        return i
 
     def zmp(self, k: int) -> np.ndarray:
-        """(preview + 1, 2) reference ZMP of ticks k .. k + preview [m]."""
-        return self._zmp[k : k + self.preview + 1].copy()
+        """(preview + 1, 2) reference ZMP of ticks k .. k + preview [m], as known at k."""
+        return self._zmp[self._revision(k)][k : k + self.preview + 1].copy()
 
     def support(self, k: int) -> SupportWindow:
+        i = self._revision(k)
         sl = slice(k, k + self.preview + 1)
-        return SupportWindow(self._H[sl].copy(), self._h[sl].copy())
+        return SupportWindow(self._H[i][sl].copy(), self._h[i][sl].copy())
+
+
+@dataclass(frozen=True)
+class Revision:
+    """The plan as known from tick ``known_from`` on: its ZMP (n, 2) and support polygons."""
+
+    known_from: int
+    zmp: np.ndarray
+    polygons: list[np.ndarray]
+    polygon_index: np.ndarray | None
+
+    def halfplanes(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.polygon_index is None:
+            raise ScenarioError("this reference has no support polygons")
+        planes = [halfplanes(p) for p in self.polygons]
+        H = np.stack([p[0] for p in planes])[self.polygon_index]
+        h = np.stack([p[1] for p in planes])[self.polygon_index]
+        return H, h
 
 
 @dataclass
@@ -205,6 +236,9 @@ class Reference:
     polygons : counter-clockwise vertex arrays (v, 2) [m]; polygon_index : (n,) index into
     ``polygons`` of each sample's support polygon, or None when unknown (a CSV reference);
     x0 : (3, 2) initial CoM state [c, c', c''] per axis (default: at rest above zmp[0]).
+    earlier : plans known before this one (replanning): each :class:`Revision` holds the
+    plan as known from its tick on; ``zmp`` and ``polygons`` are the executed plan, known
+    from the tick after the last earlier revision's span (``announced_at``).
     """
 
     name: str
@@ -215,6 +249,8 @@ class Reference:
     plan: FootstepPlan | None = None
     convention: str | None = None
     x0: np.ndarray | None = None
+    earlier: tuple[Revision, ...] = ()
+    announced_at: int = 0
 
     def __post_init__(self) -> None:
         zmp = np.asarray(self.zmp, dtype=float)
@@ -248,14 +284,21 @@ class Reference:
         moved = np.any(np.abs(self.zmp - self.zmp[0]) > 1e-12, axis=1)
         return int(np.argmax(moved)) if moved.any() else self.n
 
+    def revisions(self) -> list[Revision]:
+        """Every version of the plan with the tick it is known from, oldest first."""
+        final = Revision(self.announced_at, self.zmp, self.polygons, self.polygon_index)
+        return [*self.earlier, final]
+
+    def known_zmp(self, k: int) -> np.ndarray:
+        """The whole reference ZMP (n, 2) as known at tick k (what an offline method gets)."""
+        known = [r for r in self.revisions() if r.known_from <= k]
+        return known[-1].zmp
+
     def support_halfplanes(self) -> tuple[np.ndarray, np.ndarray]:
         """Per-sample support polygons as half-planes: H (n, MAX_EDGES, 2), h (n, MAX_EDGES)."""
         if self.polygon_index is None:
             raise ScenarioError(f"reference {self.name!r} has no support polygons")
-        planes = [halfplanes(p) for p in self.polygons]
-        H = np.stack([p[0] for p in planes])[self.polygon_index]
-        h = np.stack([p[1] for p in planes])[self.polygon_index]
-        return H, h
+        return self.revisions()[-1].halfplanes()
 
     def window_source(self, preview: int, support: bool = False) -> WindowSource:
         """The windows a generator with this preview sees, tick by tick."""
@@ -344,23 +387,46 @@ def build_reference(
 
 @dataclass(frozen=True)
 class ScenarioSpec:
+    """A named, versioned footstep plan; ``original`` is the plan known before a replan."""
+
     name: str
     version: int
     description: str
     make_plan: Callable[[], FootstepPlan]
+    original: Callable[[], FootstepPlan] | None = None
 
 
 SCENARIOS: dict[str, ScenarioSpec] = {}
 
+#: lead time [s] of a replanning scenario named without '@LEAD'
+DEFAULT_LEAD_S = 1.0
 
-def scenario(name: str, version: int, description: str):
-    """Register a footstep-plan factory as a named, versioned scenario."""
+
+def scenario(name: str, version: int, description: str, original=None):
+    """Register a footstep-plan factory as a named, versioned scenario.
+
+    original : for an online-replanning scenario, the factory of the plan that is known
+    until the change is announced (the registered plan is the one executed).
+    """
 
     def decorator(func: Callable[[], FootstepPlan]) -> Callable[[], FootstepPlan]:
-        SCENARIOS[name] = ScenarioSpec(name, version, description, func)
+        SCENARIOS[name] = ScenarioSpec(name, version, description, func, original)
         return func
 
     return decorator
+
+
+#: perturbations of the initial CoM state (robustness variants, 'NAME+push')
+PERTURBATIONS: dict[str, tuple[str, np.ndarray]] = {
+    "push": (
+        "CoM velocity +0.1 m/s forward and sideways at the start",
+        np.array([[0.0, 0.0], [0.1, 0.1], [0.0, 0.0]]),
+    ),
+    "offset": (
+        "CoM 2 cm off the initial ZMP in x and y, at rest",
+        np.array([[0.02, 0.02], [0.0, 0.0], [0.0, 0.0]]),
+    ),
+}
 
 
 def straight_steps(
@@ -441,6 +507,92 @@ def _variable_timing() -> FootstepPlan:
     return replace(plan, steps=steps)
 
 
+def _shift_steps(
+    plan: FootstepPlan, first: int, dx: float = 0.0, dy: float = 0.0, last: int | None = None
+) -> FootstepPlan:
+    """The plan with steps first..last (default: to the end) moved by (dx, dy) [m]."""
+    steps = list(plan.steps)
+    for j in range(first, len(steps) if last is None else last + 1):
+        foot = steps[j].foot
+        steps[j] = replace(steps[j], foot=replace(foot, x=foot.x + dx, y=foot.y + dy))
+    return replace(plan, steps=tuple(steps))
+
+
+@scenario(
+    "replan-longer",
+    1,
+    "straight; the 5th step becomes 0.15 m longer (later steps follow), "
+    "announced L s before the reference changes",
+    original=_straight,
+)
+def _replan_longer() -> FootstepPlan:
+    return _shift_steps(straight_steps(10), 4, dx=0.15)
+
+
+@scenario(
+    "replan-shorter",
+    1,
+    "straight; the 5th step becomes 0.15 m shorter (later steps "
+    "follow), announced L s before the reference changes",
+    original=_straight,
+)
+def _replan_shorter() -> FootstepPlan:
+    return _shift_steps(straight_steps(10), 4, dx=-0.15)
+
+
+@scenario(
+    "replan-sideways",
+    1,
+    "straight; the 5th footprint moves 0.1 m outward, announced L s before the reference changes",
+    original=_straight,
+)
+def _replan_sideways() -> FootstepPlan:
+    return _shift_steps(straight_steps(10), 4, dy=0.1, last=4)
+
+
+@dataclass(frozen=True)
+class ScenarioId:
+    """A parsed scenario id: NAME[-vN][:CONVENTION][+PERTURBATION][@LEAD_S]."""
+
+    name: str
+    convention: str = "ramped"
+    perturbation: str | None = None
+    lead_s: float | None = None
+
+    def __str__(self) -> str:
+        text = f"{self.name}-v{SCENARIOS[self.name].version}:{self.convention}"
+        if self.perturbation:
+            text += f"+{self.perturbation}"
+        if self.lead_s is not None:
+            text += f"@{self.lead_s:g}"
+        return text
+
+
+def parse_scenario(spec: str) -> ScenarioId:
+    """Parse and check 'NAME[-vN][:CONVENTION][+PERTURBATION][@LEAD_S]'."""
+    rest, at, lead_text = spec.partition("@")
+    rest, plus, perturbation = rest.partition("+")
+    name, convention = parse_scenario_id(rest)
+    if plus and perturbation not in PERTURBATIONS:
+        raise ScenarioError(
+            f"unknown perturbation {perturbation!r} in {spec!r}; known: {', '.join(PERTURBATIONS)}"
+        )
+    replans = SCENARIOS[name].original is not None
+    lead = None
+    if at:
+        if not replans:
+            raise ScenarioError(f"{spec!r}: '@LEAD' is for replanning scenarios only")
+        try:
+            lead = float(lead_text)
+        except ValueError:
+            raise ScenarioError(f"{spec!r}: lead time {lead_text!r} is not a number") from None
+        if not (math.isfinite(lead) and lead >= 0):
+            raise ScenarioError(f"{spec!r}: lead time must be >= 0 s, got {lead_text}")
+    elif replans:
+        lead = DEFAULT_LEAD_S
+    return ScenarioId(name, convention, perturbation or None, lead)
+
+
 def parse_scenario_id(spec: str) -> tuple[str, str]:
     """Split 'NAME[-vN][:CONVENTION]' into (name, convention); check name and version."""
     name, _, convention = spec.partition(":")
@@ -464,22 +616,37 @@ def parse_scenario_id(spec: str) -> tuple[str, str]:
     return name, convention
 
 
-def scenario_id(name: str, convention: str) -> str:
-    """Canonical versioned id, e.g. 'straight-v1:ramped'."""
-    return f"{name}-v{SCENARIOS[name].version}:{convention}"
-
-
 def get_scenario(spec: str, dt_s: float = 0.005) -> Reference:
-    """Build a named scenario: 'straight', 'turn:stepped', 'straight-v1:ramped'."""
-    name, convention = parse_scenario_id(spec)
-    plan = SCENARIOS[name].make_plan()
-    return build_reference(plan, dt_s, convention, scenario_id(name, convention))
+    """Build a named scenario: 'straight', 'turn:stepped', 'straight-v1:ramped',
+    'straight+push', 'replan-longer:stepped@0.5'."""
+    sid = parse_scenario(spec)
+    entry = SCENARIOS[sid.name]
+    ref = build_reference(entry.make_plan(), dt_s, sid.convention, str(sid))
+    if entry.original is not None:
+        known = build_reference(entry.original(), dt_s, sid.convention)
+        if known.n != ref.n:
+            raise ScenarioError(f"{sid.name}: a replan must keep the walk's timing")
+        changed = np.any(np.abs(known.zmp - ref.zmp) > 1e-12, axis=1)
+        changed |= np.array(
+            [
+                not np.array_equal(known.polygons[a], ref.polygons[b])
+                for a, b in zip(known.polygon_index, ref.polygon_index, strict=True)
+            ]
+        )
+        first_change = int(np.argmax(changed))
+        ref.announced_at = max(0, first_change - int(round(sid.lead_s / dt_s)))
+        ref.earlier = (Revision(0, known.zmp, known.polygons, known.polygon_index),)
+    if sid.perturbation:
+        ref.x0 = ref.x0 + PERTURBATIONS[sid.perturbation][1]
+    return ref
 
 
 def all_scenario_ids() -> Iterator[str]:
-    for name in SCENARIOS:
+    """Every named scenario in both conventions (replans at the default lead time)."""
+    for name, entry in SCENARIOS.items():
+        lead = DEFAULT_LEAD_S if entry.original is not None else None
         for convention in CONVENTIONS:
-            yield scenario_id(name, convention)
+            yield str(ScenarioId(name, convention, None, lead))
 
 
 def reference_from_array(

@@ -1,8 +1,10 @@
 """Reports built from the results file alone (and saved trajectories for trajectory plots).
 
-``build_reports`` writes ``REPORT.md`` with a header (version, commit, machine, packages)
-and one section per experiment, in the order the experiment files give. Each experiment
-names a builder registered here with :func:`builder`.
+``build_reports`` writes ``REPORT.md`` and a self-contained ``index.html`` (figures
+embedded) with a header (version, commit, machine, packages, run time) and one section
+per experiment, in the order the experiment files give. Each experiment names a builder
+registered here with :func:`builder`; builders return blocks (:mod:`zmpbench.report.blocks`)
+that both files render.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import pandas as pd
 
 from zmpbench import __version__
 
-BuilderFn = Callable[[pd.DataFrame, "SectionContext"], str]
+BuilderFn = Callable[[pd.DataFrame, "SectionContext"], list]
 BUILDERS: dict[str, BuilderFn] = {}
 
 
@@ -45,8 +47,10 @@ class SectionContext:
     def figure_path(self, filename: str) -> Path:
         return self.out_dir / filename
 
-    def link(self, filename: str, caption: str) -> str:
-        return f"![{caption}]({self.name}/{filename})\n\n*{caption}*\n"
+    def figure(self, filename: str, caption: str):
+        from zmpbench.report.blocks import Figure
+
+        return Figure(f"{self.name}/{filename}", caption)
 
     def trajectory_path(self, filename: str) -> Path:
         return self.out_dir / "trajectories" / filename
@@ -56,28 +60,28 @@ RUN_INFO = "run_info.json"
 PACKAGES = ("numpy", "scipy", "pandas", "matplotlib", "casadi", "osqp", "qpsolvers")
 
 
-def machine_header(reports_dir: Path) -> str:
+def machine_header(reports_dir: Path) -> list[str]:
     """Version, commit, date, CPU, Python, package versions and the last run's wall time."""
     info = {}
-    run_info = reports_dir / RUN_INFO
-    if run_info.exists():
-        info = json.loads(run_info.read_text())
+    run_info_path = reports_dir / RUN_INFO
+    if run_info_path.exists():
+        info = json.loads(run_info_path.read_text())
+    packages = info.get("packages") or package_versions()
     lines = [
-        f"- zmpbench {__version__}, commit `{info.get('commit') or git_commit()}`",
-        f"- results produced {info.get('date', 'unknown date')}; report built "
+        f"zmpbench {__version__}, commit `{info.get('commit') or git_commit()}`",
+        f"results produced {info.get('date', 'at an unknown date')}; report built "
         f"{datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')}",
-        f"- CPU: {info.get('cpu') or cpu_name()} ({info.get('cores', '?')} cores), "
+        f"CPU: {info.get('cpu') or cpu_name()} ({info.get('cores', '?')} cores), "
         f"Python {info.get('python', platform.python_version())}",
-        "- packages: "
-        + ", ".join(f"{k} {v}" for k, v in (info.get("packages") or package_versions()).items()),
+        "packages: " + ", ".join(f"{k} {v}" for k, v in packages.items()),
     ]
     if "wall_s" in info:
         lines.append(
-            f"- last run: `{info.get('command', 'run')}`, {info['wall_s']:.1f} s wall time, "
+            f"last run: `{info.get('command', 'run')}`, total time {info['wall_s']:.1f} s, "
             f"{info.get('ran', '?')} runs ({info.get('failed', '?')} failed, "
             f"{info.get('skipped', 0)} resumed from earlier results)"
         )
-    return "\n".join(lines)
+    return lines
 
 
 def run_info(command: str, wall_s: float, ran: int, failed: int, skipped: int) -> dict:
@@ -135,35 +139,106 @@ def package_versions() -> dict[str, str]:
 def build_reports(
     results: pd.DataFrame, reports_dir: Path, experiments: list[tuple[str, str, str, int, str]]
 ) -> Path:
-    """Write REPORT.md from a results table.
+    """Write REPORT.md and index.html from a results table.
 
     experiments : (name, title, description, order, builder) of every known experiment;
     those without rows in ``results`` are left out.
     """
     from zmpbench.report import sections  # noqa: F401  (registers the builders)
+    from zmpbench.report.blocks import Table, Text, to_html, to_markdown
 
     reports_dir.mkdir(parents=True, exist_ok=True)
-    parts = ["# zmpbench report", "", machine_header(reports_dir), ""]
-    failures = results[results["status"] != "ok"]
+    header = machine_header(reports_dir)
+    failures = results[results["status"] == "failed"]
+    skipped = results[results["status"] == "skipped"]
+    notes = []
     if len(failures):
-        parts += [f"**{len(failures)} run(s) failed**; their errors are in the last section.", ""]
+        notes.append(
+            Text(f"**{len(failures)} run(s) failed**; their errors are in the last section.")
+        )
+    if len(skipped):
+        notes.append(
+            Text(
+                f"{len(skipped)} run(s) were skipped for a missing optional package; "
+                "they are listed in the last section."
+            )
+        )
+    sections_out: list[tuple[str, list]] = []
     for name, title, description, _, builder_name in sorted(experiments, key=lambda e: e[3]):
         rows = results[results["experiment"] == name]
         if rows.empty:
             continue
         ctx = SectionContext(name, title, description, reports_dir)
-        func = BUILDERS.get(builder_name, BUILDERS["default"])
-        parts += [f"## {title}", "", description.strip(), "", func(rows, ctx).strip(), ""]
-    if len(failures):
-        table = failures[["experiment", "scenario", "generator", "params", "error"]]
-        parts += [
-            "## Failed runs",
-            "",
-            "Runs that failed, with their errors.",
-            "",
-            table.to_markdown(index=False),
-            "",
+        blocks = [Text(" ".join(description.split()))]
+        blocks += BUILDERS.get(builder_name, BUILDERS["default"])(rows, ctx)
+        sections_out.append((title, blocks))
+    if len(failures) or len(skipped):
+        table = pd.concat([failures, skipped])[
+            ["experiment", "scenario", "generator", "params", "status", "error"]
         ]
-    path = reports_dir / "REPORT.md"
-    path.write_text("\n".join(parts))
-    return path
+        sections_out.append(
+            ("Failed and skipped runs", [Table("Runs that did not complete, with why.", table)])
+        )
+
+    md = ["# zmpbench report", "", *[f"- {line}" for line in header], "", to_markdown(notes)]
+    for title, blocks in sections_out:
+        md += [f"## {title}", "", to_markdown(blocks)]
+    (reports_dir / "REPORT.md").write_text("\n".join(md).rstrip() + "\n")
+
+    from zmpbench.report.blocks import inline_html
+
+    body = [
+        "<h1>zmpbench report</h1>",
+        "<ul class='header'>",
+        *[f"<li>{inline_html(line)}</li>" for line in header],
+        "</ul>",
+        to_html(notes, reports_dir),
+    ]
+    toc = "".join(
+        f"<li><a href='#s{i}'>{inline_html(t)}</a></li>" for i, (t, _) in enumerate(sections_out)
+    )
+    body.append(f"<nav><ol>{toc}</ol></nav>")
+    for i, (title, blocks) in enumerate(sections_out):
+        body += [
+            f"<section id='s{i}'><h2>{inline_html(title)}</h2>",
+            to_html(blocks, reports_dir),
+            "</section>",
+        ]
+    (reports_dir / "index.html").write_text(HTML_PAGE.replace("{body}", "\n".join(body)))
+    return reports_dir / "REPORT.md"
+
+
+HTML_PAGE = """<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<title>zmpbench report</title>
+<style>
+body { font-family: system-ui, sans-serif; max-width: 1200px; margin: 2em auto; padding: 0 1em;
+       color: #222; line-height: 1.45; }
+h2 { border-bottom: 1px solid #ccc; padding-bottom: .2em; margin-top: 2em; }
+table.results { border-collapse: collapse; font-size: 0.85em; margin: .5em 0 1.5em; }
+table.results th, table.results td { border: 1px solid #ddd; padding: .25em .5em;
+                                     text-align: right; }
+table.results th { background: #f4f4f4; }
+table.results td:first-child { text-align: left; }
+.table-title { font-weight: 600; margin-bottom: .2em; }
+figure { margin: 1em 0; } figure img { max-width: 100%; }
+figcaption { font-style: italic; color: #555; }
+code { background: #f4f4f4; padding: 0 .2em; }
+</style>
+</head>
+<body>
+{body}
+<script>
+// marks on the page whether every embedded figure decoded (read by the project's test)
+window.addEventListener("load", function () {
+  var images = Array.prototype.slice.call(document.images);
+  var shown = images.filter(function (im) { return im.complete && im.naturalWidth > 0; });
+  document.body.setAttribute("data-figures", String(images.length));
+  document.body.setAttribute("data-figures-shown", String(shown.length));
+});
+</script>
+</body>
+</html>
+"""

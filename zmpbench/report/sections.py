@@ -1,4 +1,4 @@
-"""The report sections, one builder per experiment kind.
+"""The report sections, one builder per experiment kind; each returns a list of blocks.
 
 Every sentence of prose is computed from the results it describes.
 """
@@ -12,9 +12,11 @@ import pandas as pd
 
 from zmpbench.bench import load_trajectory
 from zmpbench.report import SectionContext, builder, plots
-from zmpbench.scenarios import get_scenario
+from zmpbench.report.blocks import Block, Table, Text
+from zmpbench.scenarios import get_scenario, parse_scenario
 
 MM = 1e3
+LOG_NOTE = "(log scale; values below 1e-12 m are drawn at 1e-12 m)"
 
 
 def fmt_mm(value: float) -> str:
@@ -24,20 +26,34 @@ def fmt_mm(value: float) -> str:
 
 
 def convention_of(scenario: str) -> str:
-    return scenario.rsplit(":", 1)[-1]
+    return parse_scenario(scenario).convention
 
 
 def base_name(scenario: str) -> str:
-    return scenario.rsplit(":", 1)[0]
+    """The scenario id without its convention, e.g. 'replan-longer-v1@0.5'."""
+    head, _, tail = scenario.partition(":")
+    rest = tail.removeprefix(convention_of(scenario))
+    return head + rest
+
+
+def stem_of(scenario: str) -> str:
+    """A file-name-safe form of a scenario id."""
+    return "".join(c if c.isalnum() or c in "-." else "-" for c in scenario)
 
 
 def label(row: pd.Series) -> str:
-    """Generator id with its non-default parameters, e.g. 'kajita-preview (preview_samples=160)'."""
+    """Generator id with its given parameters, e.g. 'kajita-preview (preview_samples=160)'."""
     params = json.loads(row["params"]) if isinstance(row["params"], str) else {}
     if not params:
         return str(row["generator"])
     inner = ", ".join(f"{k}={v}" for k, v in params.items())
     return f"{row['generator']} ({inner})"
+
+
+def params_of(rows: pd.DataFrame) -> pd.DataFrame:
+    """The JSON params column expanded into ``param_*`` columns (missing: NaN)."""
+    expanded = pd.DataFrame([json.loads(p) for p in rows["params"]], index=rows.index)
+    return rows.join(expanded.add_prefix("param_"))
 
 
 ERROR_COLUMNS = {
@@ -56,19 +72,14 @@ TIME_COLUMNS = {
 }
 
 
-def summary_table(rows: pd.DataFrame, errors: dict[str, str] = ERROR_COLUMNS) -> pd.DataFrame:
+def summary_table(rows: pd.DataFrame) -> pd.DataFrame:
     """One line per run: errors in mm and timing, labelled by generator and parameters."""
-    ok = rows[rows["status"] == "ok"]
-    table = pd.DataFrame({"generator": [label(r) for _, r in ok.iterrows()]}, index=ok.index)
-    for column, name in errors.items():
-        table[name] = ok[column] * MM
+    table = pd.DataFrame({"generator": [label(r) for _, r in rows.iterrows()]}, index=rows.index)
+    for column, name in ERROR_COLUMNS.items():
+        table[name] = rows[column] * MM
     for column, name in TIME_COLUMNS.items():
-        table[name] = ok[column]
+        table[name] = rows[column]
     return table
-
-
-def to_md(frame: pd.DataFrame) -> str:
-    return frame.to_markdown(index=False, floatfmt=".3g")
 
 
 def saved_runs(rows: pd.DataFrame, ctx: SectionContext) -> list[tuple[str, dict]]:
@@ -81,23 +92,44 @@ def saved_runs(rows: pd.DataFrame, ctx: SectionContext) -> list[tuple[str, dict]
     return out
 
 
-@builder("default")
-def default_section(rows: pd.DataFrame, ctx: SectionContext) -> str:
-    parts = []
-    for scenario, group in rows.groupby("scenario", sort=False):
-        parts += [
-            f"Errors and compute per run on `{scenario}`.",
-            "",
-            to_md(summary_table(group)),
-            "",
+def trajectory_figures(rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
+    """ZMP and CoM against time, and a top view, for every scenario with saved runs."""
+    out: list[Block] = []
+    for scenario in rows["scenario"].unique():
+        runs = saved_runs(rows[rows["scenario"] == scenario], ctx)
+        if not runs:
+            continue
+        stem = stem_of(scenario)
+        plots.trajectories_against_time(
+            runs, ctx.figure_path(f"{stem}-time.png"), f"{scenario}: ZMP and CoM against time"
+        )
+        plots.top_view(
+            get_scenario(scenario),
+            runs,
+            ctx.figure_path(f"{stem}-top.png"),
+            f"{scenario}: footprints, reference ZMP and CoM paths",
+        )
+        out += [
+            ctx.figure(f"{stem}-time.png", f"{scenario}: ZMP and CoM against time"),
+            ctx.figure(f"{stem}-top.png", f"{scenario}: top view"),
         ]
-    return "\n".join(parts)
+    return out
 
 
-@builder("overview")
-def overview_section(rows: pd.DataFrame, ctx: SectionContext) -> str:
+@builder("default")
+def default_section(rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
     ok = rows[rows["status"] == "ok"]
-    parts = []
+    return [
+        Table(f"Errors and compute per run on `{scenario}`.", summary_table(group))
+        for scenario, group in ok.groupby("scenario", sort=False)
+    ]
+
+
+# -- overview ---------------------------------------------------------------------------
+@builder("overview")
+def overview_section(rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
+    ok = rows[rows["status"] == "ok"]
+    out: list[Block] = []
     for convention in ("ramped", "stepped"):
         sel = ok[ok["scenario"].map(convention_of) == convention]
         if sel.empty:
@@ -117,56 +149,39 @@ def overview_section(rows: pd.DataFrame, ctx: SectionContext) -> str:
         for column, name in TIME_COLUMNS.items():
             table[name] = worst[column]
         n_sc = sel["scenario"].nunique()
-        parts += [
-            f"Worst case over the {n_sc} {convention} scenarios, per generator at its "
-            "default parameters (timing: median over scenarios).",
-            "",
-            table.reset_index().to_markdown(index=False, floatfmt=".3g"),
-            "",
-        ]
+        out.append(
+            Table(
+                f"Worst case over the {n_sc} {convention} scenarios, per generator at "
+                "its default parameters (timing: median over scenarios).",
+                table.reset_index(),
+            )
+        )
         causal = worst.drop(index="exact", errors="ignore")
         if not causal.empty:
             best_zmp = causal["zmp_realized_max_m"].idxmin()
             best_com = causal["com_max_m"].idxmin()
-            parts += [
-                f"On {convention} references the smallest realized ZMP error among the "
-                f"finite-preview generators is {best_zmp}'s "
-                f"({fmt_mm(causal.loc[best_zmp, 'zmp_realized_max_m'])}) and the smallest "
-                f"CoM error against `exact` is {best_com}'s "
-                f"({fmt_mm(causal.loc[best_com, 'com_max_m'])}).",
-                "",
-            ]
+            out.append(
+                Text(
+                    f"On {convention} references the smallest realized ZMP error among the "
+                    f"finite-preview generators is `{best_zmp}`'s "
+                    f"({fmt_mm(causal.loc[best_zmp, 'zmp_realized_max_m'])}) and the smallest "
+                    f"CoM error against `exact` is `{best_com}`'s "
+                    f"({fmt_mm(causal.loc[best_com, 'com_max_m'])})."
+                )
+            )
         pivot = (
             sel.assign(scenario=sel["scenario"].map(base_name)).pivot_table(
                 index="generator", columns="scenario", values="com_max_m"
             )
             * MM
         )
-        parts += [
-            f"CoM error against `exact`, max [mm], per {convention} scenario.",
-            "",
-            pivot.reset_index().to_markdown(index=False, floatfmt=".3g"),
-            "",
-        ]
-    for scenario in ok["scenario"].unique():
-        runs = saved_runs(ok[ok["scenario"] == scenario], ctx)
-        if not runs:
-            continue
-        stem = scenario.replace(":", "-")
-        plots.trajectories_against_time(
-            runs, ctx.figure_path(f"{stem}-time.png"), f"{scenario}: ZMP and CoM against time"
+        out.append(
+            Table(
+                f"CoM error against `exact`, max [mm], per {convention} scenario.",
+                pivot.reset_index(),
+            )
         )
-        plots.top_view(
-            get_scenario(scenario),
-            runs,
-            ctx.figure_path(f"{stem}-top.png"),
-            f"{scenario}: footprints, reference ZMP and CoM paths",
-        )
-        parts += [
-            ctx.link(f"{stem}-time.png", f"{scenario}: ZMP and CoM against time"),
-            ctx.link(f"{stem}-top.png", f"{scenario}: top view"),
-        ]
-    return "\n".join(parts)
+    return out + trajectory_figures(ok, ctx)
 
 
 # -- the seed paper's replication -------------------------------------------------------
@@ -199,71 +214,70 @@ def plan_summary(scenario: str) -> str:
 
 
 @builder("paper")
-def paper_section(rows: pd.DataFrame, ctx: SectionContext) -> str:
+def paper_section(rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
     ok = rows[rows["status"] == "ok"]
     first = ok.iloc[0]
     pz = ok[ok["generator"] == "hong-pzcsa"]
     m = json.loads(pz.iloc[0]["params"])["m"] if len(pz) else None
-    parts = [
-        f"Model: T = {first['dt_s']} s, z_c = {first['com_height_m']} m; PZCSA order m = {m}.",
-        "",
+    out: list[Block] = [
+        Text(f"Model: T = {first['dt_s']} s, z_c = {first['com_height_m']} m; PZCSA order m = {m}.")
     ]
-    parts += [plan_summary(sc) for sc in ok["scenario"].unique()] + [""]
+    out += [Text(plan_summary(sc)) for sc in ok["scenario"].unique()]
     for scenario, group in ok.groupby("scenario", sort=False):
         table = pd.DataFrame({"generator": group["generator"].to_numpy()})
         for column, name in PAPER_COLUMNS.items():
             table[name] = group[column].to_numpy() * MM
-        parts += [
-            f"Errors on `{scenario}` (2-D norms; claimed only where a generator "
-            "reports its own desired ZMP).",
-            "",
-            to_md(table),
-            "",
-        ]
-        parts += _paper_prose(group)
+        out.append(
+            Table(
+                f"Errors on `{scenario}` (2-D norms; claimed only where a generator "
+                "reports its own desired ZMP).",
+                table,
+            )
+        )
+        out += _paper_prose(group)
     for scenario in ok["scenario"].unique():
-        parts += _paper_figures(ok[ok["scenario"] == scenario], scenario, ctx)
-    return "\n".join(parts)
+        out += _paper_figures(ok[ok["scenario"] == scenario], scenario, ctx)
+    return out
 
 
-def _paper_prose(group: pd.DataFrame) -> list[str]:
+def _paper_prose(group: pd.DataFrame) -> list[Block]:
     by = group.set_index("generator")
     if not {"hong-pzcsa", "pzcsa-lpf"} <= set(by.index):
         return []
     pz, lpf = by.loc["hong-pzcsa"], by.loc["pzcsa-lpf"]
     ratio = pz["com_max_m"] / lpf["com_max_m"]
     realized_cmp = "larger" if lpf["zmp_realized_max_m"] > pz["zmp_realized_max_m"] else "smaller"
-    out = [
-        f"PZCSA's desired ZMP is off the reference by up to {fmt_mm(pz['zmp_claimed_max_m'])} "
-        f"and its CoM by up to {fmt_mm(pz['com_max_m'])} from the exact solution. The "
-        f"compensation brings the claimed ZMP error to {fmt_mm(lpf['zmp_claimed_max_m'])} and "
-        f"the CoM error to {fmt_mm(lpf['com_max_m'])} ({ratio:.3g} times smaller), but the ZMP "
-        f"that its CoM positions realize is off by up to {fmt_mm(lpf['zmp_realized_max_m'])}, "
-        f"{realized_cmp} than PZCSA's realized {fmt_mm(pz['zmp_realized_max_m'])}.",
-        "",
+    out: list[Block] = [
+        Text(
+            f"PZCSA's desired ZMP is off the reference by up to {fmt_mm(pz['zmp_claimed_max_m'])} "
+            f"and its CoM by up to {fmt_mm(pz['com_max_m'])} from the exact solution. The "
+            f"compensation brings the claimed ZMP error to {fmt_mm(lpf['zmp_claimed_max_m'])} and "
+            f"the CoM error to {fmt_mm(lpf['com_max_m'])} ({ratio:.3g} times smaller), but the ZMP "
+            f"that its CoM positions realize is off by up to {fmt_mm(lpf['zmp_realized_max_m'])}, "
+            f"{realized_cmp} than PZCSA's realized {fmt_mm(pz['zmp_realized_max_m'])}."
+        )
     ]
     if "pzcsa-dc" in by.index:
         dc = by.loc["pzcsa-dc"]
-        out += [
-            f"The unit-DC-gain ablation, a one-line change, reaches a claimed error of "
-            f"{fmt_mm(dc['zmp_claimed_max_m'])}, a realized error of "
-            f"{fmt_mm(dc['zmp_realized_max_m'])} and a CoM error of {fmt_mm(dc['com_max_m'])}.",
-            "",
-        ]
+        out.append(
+            Text(
+                f"The unit-DC-gain ablation, a one-line change, reaches a claimed error of "
+                f"{fmt_mm(dc['zmp_claimed_max_m'])}, a realized error of "
+                f"{fmt_mm(dc['zmp_realized_max_m'])} and a CoM error of {fmt_mm(dc['com_max_m'])}."
+            )
+        )
     return out
 
 
-def _paper_figures(rows: pd.DataFrame, scenario: str, ctx: SectionContext) -> list[str]:
-    runs = {label: data for label, data in saved_runs(rows, ctx)}
-    by_gen = {json.loads(json.dumps(d["meta"]))["generator"]: d for d in runs.values()}
+def _paper_figures(rows: pd.DataFrame, scenario: str, ctx: SectionContext) -> list[Block]:
+    by_gen = {data["meta"]["generator"]: data for _, data in saved_runs(rows, ctx)}
     if "hong-pzcsa" not in by_gen:
         return []
     pz = by_gen["hong-pzcsa"]
     t = pz["t"]
-    stem = scenario.replace(":", "-")
+    stem = stem_of(scenario)
     center = 350.0 if t[-1] > 360.0 else round(0.7 * t[-1])
     window = (center - 2.0, center + 2.0)
-    out = []
     # the error at the zoom centre next to its prediction z_u^-m (p_r(k+m) - p_r(0))
     m = pz["meta"]["params"]["m"]
     z_u = pz["meta"]["extras"]["z_u"]
@@ -281,45 +295,43 @@ def _paper_figures(rows: pd.DataFrame, scenario: str, ctx: SectionContext) -> li
             "difference [m]": measured - predicted,
         }
     )
-    out += [
-        f"PZCSA error at t = {t[k]:.3f} s on `{scenario}` next to its prediction "
-        f"z_u^-m p_r(k+m) (seed eq. (6); z_u = {z_u:.7f}, m = {m}).",
-        "",
-        table.to_markdown(index=False, floatfmt=".6g"),
-        "",
+    out: list[Block] = [
+        Table(
+            f"PZCSA error at t = {t[k]:.3f} s on `{scenario}` next to its prediction "
+            f"z_u^-m p_r(k+m) (seed eq. (6); z_u = {z_u:.7f}, m = {m}).",
+            table,
+            ".6g",
+        )
     ]
     exact = by_gen.get("exact")
+    with_exact = [("exact", exact)] if exact is not None else []
     plots.trajectories_against_time(
         [("hong-pzcsa", pz)],
         ctx.figure_path(f"fig3-{stem}.png"),
         f"Fig. 3 analogue: PZCSA (m = {m}) over the whole walk, {scenario}",
     )
-    zoom = [("hong-pzcsa", pz)] + ([("exact", exact)] if exact is not None else [])
     plots.trajectories_against_time(
-        zoom,
+        [("hong-pzcsa", pz)] + with_exact,
         ctx.figure_path(f"fig4-{stem}.png"),
         f"Fig. 4 analogue: PZCSA around {center:.0f} s",
         window_s=window,
     )
     out += [
-        ctx.link(f"fig3-{stem}.png", f"Fig. 3 analogue: PZCSA over the whole walk ({scenario})"),
-        ctx.link(
+        ctx.figure(f"fig3-{stem}.png", f"Fig. 3 analogue: PZCSA over the whole walk ({scenario})"),
+        ctx.figure(
             f"fig4-{stem}.png",
             f"Fig. 4 analogue: PZCSA around {center:.0f} s (exact CoM for reference)",
         ),
     ]
     if "pzcsa-lpf" in by_gen:
-        comp = [("pzcsa-lpf", by_gen["pzcsa-lpf"])] + (
-            [("exact", exact)] if exact is not None else []
-        )
         plots.trajectories_against_time(
-            comp,
+            [("pzcsa-lpf", by_gen["pzcsa-lpf"])] + with_exact,
             ctx.figure_path(f"fig5-{stem}.png"),
             f"Fig. 5 analogue: with the LPF compensation around {center:.0f} s",
             window_s=window,
         )
         out.append(
-            ctx.link(
+            ctx.figure(
                 f"fig5-{stem}.png",
                 f"Fig. 5 analogue: compensated PZCSA around "
                 f"{center:.0f} s (desired ZMP is the compensated p_hat)",
@@ -336,12 +348,21 @@ SWEEP_PANELS = [
 ]
 
 
+def pivot_mm(
+    group: pd.DataFrame, index: str | list[str], columns: str, values: str, fmt: str = "{:.2f} s"
+) -> pd.DataFrame:
+    """A pivot of ``values`` in mm with formatted column labels, index as columns."""
+    pivot = group.pivot_table(index=index, columns=columns, values=values) * MM
+    pivot.columns = [fmt.format(c) for c in pivot.columns]
+    return pivot.reset_index()
+
+
 @builder("preview-sweep")
-def preview_sweep_section(rows: pd.DataFrame, ctx: SectionContext) -> str:
+def preview_sweep_section(rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
     ok = rows[rows["status"] == "ok"]
-    parts = []
+    out: list[Block] = []
     for scenario, group in ok.groupby("scenario", sort=False):
-        stem = scenario.replace(":", "-")
+        stem = stem_of(scenario)
         plots.error_against(
             group,
             "preview_s",
@@ -350,33 +371,26 @@ def preview_sweep_section(rows: pd.DataFrame, ctx: SectionContext) -> str:
             f"Error against preview length, {scenario}",
             "preview [s]",
         )
-        parts += [
-            ctx.link(
-                f"{stem}.png",
-                f"Error against preview length on {scenario} "
-                "(log scale; values below 1e-12 m are drawn at 1e-12 m)",
-            )
-        ]
+        out.append(
+            ctx.figure(f"{stem}.png", f"Error against preview length on {scenario} {LOG_NOTE}")
+        )
         for column, name in [
             ("com_max_m", "CoM error vs exact, max [mm]"),
             ("zmp_max_m", "model ZMP error, max [mm]"),
             ("zmp_realized_max_m", "realized ZMP error, max [mm]"),
         ]:
-            pivot = group.pivot_table(index="generator", columns="preview_s", values=column) * MM
-            pivot.columns = [f"{c:.2f} s" for c in pivot.columns]
-            parts += [
-                f"{name} on `{scenario}`, against preview.",
-                "",
-                pivot.reset_index().to_markdown(index=False, floatfmt=".3g"),
-                "",
-            ]
-        parts += _sweep_prose(group, scenario)
-    return "\n".join(parts)
+            out.append(
+                Table(
+                    f"{name} on `{scenario}`, against preview.",
+                    pivot_mm(group, "generator", "preview_s", column),
+                )
+            )
+        out += _sweep_prose(group, scenario)
+    return out
 
 
-def _sweep_prose(group: pd.DataFrame, scenario: str) -> list[str]:
-    gens = set(group["generator"])
-    if not {"hong-pzcsa", "pzcsa-lpf"} <= gens:
+def _sweep_prose(group: pd.DataFrame, scenario: str) -> list[Block]:
+    if not {"hong-pzcsa", "pzcsa-lpf"} <= set(group["generator"]):
         return []
     com = group.pivot_table(index="preview_s", columns="generator", values="com_max_m")
     real = group.pivot_table(index="preview_s", columns="generator", values="zmp_realized_max_m")
@@ -393,25 +407,21 @@ def _sweep_prose(group: pd.DataFrame, scenario: str) -> list[str]:
     lo, hi = f"{ratio.min():.3g}", f"{ratio.max():.3g}"
     factor = f"{lo} at every preview swept" if lo == hi else f"{lo} to {hi} across the previews"
     return [
-        f"On `{scenario}` the compensation divides PZCSA's CoM error by {factor}. At the shortest "
-        f"preview ({shortest:.2f} s) the compensated CoM error is {fmt_mm(target)}; "
-        f"{reach_text}. The realized ZMP error of the compensated pattern is lower than "
-        f"PZCSA's at {better} of {len(real)} previews.",
-        "",
+        Text(
+            f"On `{scenario}` the compensation divides PZCSA's CoM error by {factor}. "
+            f"At the shortest preview ({shortest:.2f} s) the compensated CoM error is "
+            f"{fmt_mm(target)}; "
+            f"{reach_text}. The realized ZMP error of the compensated pattern is lower than "
+            f"PZCSA's at {better} of {len(real)} previews."
+        )
     ]
 
 
-# -- linear MPC --------------------------------------------------------------------------
-def params_of(rows: pd.DataFrame) -> pd.DataFrame:
-    """The JSON params column expanded into columns (missing: NaN)."""
-    expanded = pd.DataFrame([json.loads(p) for p in rows["params"]], index=rows.index)
-    return rows.join(expanded.add_prefix("param_"))
-
-
+# -- linear MPC ---------------------------------------------------------------------------
 @builder("mpc")
-def mpc_section(rows: pd.DataFrame, ctx: SectionContext) -> str:
+def mpc_section(rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
     ok = params_of(rows[rows["status"] == "ok"])
-    parts = []
+    out: list[Block] = []
     sweep = ok[ok["param_horizon"].notna()] if "param_horizon" in ok else ok.iloc[0:0]
     if not sweep.empty:
         constrained = sweep["param_constraints"].map(lambda v: v is not False)
@@ -419,7 +429,7 @@ def mpc_section(rows: pd.DataFrame, ctx: SectionContext) -> str:
         variant = np.where(constrained, "constrained", "unconstrained")
         sweep = sweep.assign(constraints=np.where(capture, variant + " + capture", variant))
         for scenario, group in sweep.groupby("scenario", sort=False):
-            stem = scenario.replace(":", "-")
+            stem = stem_of(scenario)
             plots.error_against(
                 group,
                 "preview_s",
@@ -433,68 +443,31 @@ def mpc_section(rows: pd.DataFrame, ctx: SectionContext) -> str:
                 "horizon [s]",
                 group="constraints",
             )
-            parts.append(
-                ctx.link(
-                    f"horizon-{stem}.png",
-                    f"mpc against horizon on {scenario} "
-                    "(log scale; values below 1e-12 m are drawn at 1e-12 m)",
-                )
+            out.append(
+                ctx.figure(f"horizon-{stem}.png", f"mpc against horizon on {scenario} {LOG_NOTE}")
             )
-        table = (
-            sweep.pivot_table(
-                index=["scenario", "constraints"],
-                columns="preview_s",
-                values="support_violation_max_m",
+        index = ["scenario", "constraints"]
+        out.append(
+            Table(
+                "Support violation of the realized ZMP, max [mm], against horizon.",
+                pivot_mm(sweep, index, "preview_s", "support_violation_max_m", "{:.1f} s"),
             )
-            * MM
         )
-        table.columns = [f"{c:.1f} s" for c in table.columns]
-        parts += [
-            "Support violation of the realized ZMP, max [mm], against horizon.",
-            "",
-            table.reset_index().to_markdown(index=False, floatfmt=".3g"),
-            "",
-        ]
-        table = (
-            sweep.pivot_table(
-                index=["scenario", "constraints"], columns="preview_s", values="zmp_realized_max_m"
+        out.append(
+            Table(
+                "Realized ZMP error, max [mm], against horizon.",
+                pivot_mm(sweep, index, "preview_s", "zmp_realized_max_m", "{:.1f} s"),
             )
-            * MM
         )
-        table.columns = [f"{c:.1f} s" for c in table.columns]
-        parts += [
-            "Realized ZMP error, max [mm], against horizon.",
-            "",
-            table.reset_index().to_markdown(index=False, floatfmt=".3g"),
-            "",
-        ]
-        parts += _mpc_constraint_prose(sweep)
+        out += _mpc_constraint_prose(sweep)
     backends = ok[ok["param_solver"].notna()] if "param_solver" in ok else ok.iloc[0:0]
     if not backends.empty:
-        parts += _backend_section(backends, rows, ctx)
-    runs = saved_runs(
-        ok[(ok["params"] == "{}") | (ok.get("param_solver") == "osqp")].drop_duplicates("scenario"),
-        ctx,
-    )
-    for label_, data in runs[:1]:
-        scenario = data["meta"]["scenario"]
-        stem = scenario.replace(":", "-")
-        plots.top_view(
-            get_scenario(scenario),
-            [(label_, data)],
-            ctx.figure_path(f"top-{stem}.png"),
-            f"{label_} on {scenario}",
-        )
-        parts.append(
-            ctx.link(
-                f"top-{stem}.png", f"{label_} on {scenario}: footprints, reference ZMP and CoM path"
-            )
-        )
-    return "\n".join(parts)
+        out += _backend_blocks(backends, rows, ctx)
+    return out + trajectory_figures(ok[ok["params"] == '{"solver": "osqp"}'], ctx)
 
 
-def _mpc_constraint_prose(sweep: pd.DataFrame) -> list[str]:
-    out = []
+def _mpc_constraint_prose(sweep: pd.DataFrame) -> list[Block]:
+    out: list[Block] = []
     diverged = sweep[sweep["com_max_m"] > 1.0]
     for variant, group in sweep.groupby("constraints"):
         bad = sorted(diverged.loc[diverged["constraints"] == variant, "preview_s"].unique())
@@ -513,18 +486,19 @@ def _mpc_constraint_prose(sweep: pd.DataFrame) -> list[str]:
             )
         else:
             text += "it diverges at every horizon swept."
-        out += [text, ""]
+        out.append(Text(text))
     return out
 
 
-def _backend_section(backends: pd.DataFrame, rows: pd.DataFrame, ctx: SectionContext) -> list[str]:
-    def failed_ticks(extras: str) -> int:
-        try:
-            return int(json.loads(extras).get("failed_ticks", 0))
-        except (TypeError, ValueError):
-            return 0
+def _failed_ticks(extras: object) -> int:
+    try:
+        return int(json.loads(extras).get("failed_ticks", 0))
+    except (TypeError, ValueError, AttributeError):
+        return 0
 
-    backends = backends.assign(failed_ticks=backends["extras"].map(failed_ticks))
+
+def _backend_blocks(backends: pd.DataFrame, rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
+    backends = backends.assign(failed_ticks=backends["extras"].map(_failed_ticks))
     agg = backends.groupby("param_solver").agg(
         tick_median_us=("step_us_median", "median"),
         tick_p99_us=("step_us_p99", "median"),
@@ -539,44 +513,39 @@ def _backend_section(backends: pd.DataFrame, rows: pd.DataFrame, ctx: SectionCon
     agg["zmp_realized_max_mm"] *= MM
     if "osqp" in agg.index:
         agg["median / osqp"] = agg["tick_median_us"] / agg.loc["osqp", "tick_median_us"]
-    # spread of the CoM between back ends on the scenario whose trajectories are saved
     spread = _backend_spread(backends, ctx)
     if spread is not None:
         agg["CoM vs active-set [mm]"] = spread * MM
     agg = agg.sort_values("tick_median_us")
-    skipped = rows[(rows["status"] == "skipped") & rows["params"].str.contains("solver")]
     n_sc = backends["scenario"].nunique()
-    parts = [
-        f"QP back ends on the same problems ({n_sc} scenarios, constraints on, 16 steps): "
-        "per-tick time (median of the scenarios' medians and p99s, max of the maxima), "
-        "set-up time, failed ticks and the errors they reach.",
-        "",
-        agg.reset_index()
-        .rename(columns={"param_solver": "solver"})
-        .to_markdown(index=False, floatfmt=".3g"),
-        "",
+    out: list[Block] = [
+        Table(
+            f"QP back ends on the same problems ({n_sc} scenarios, constraints on, 16 steps): "
+            "per-tick time (median of the scenarios' medians and p99s, max of the maxima), "
+            "set-up time, failed ticks and the errors they reach.",
+            agg.reset_index().rename(columns={"param_solver": "solver"}),
+        )
     ]
+    skipped = rows[(rows["status"] == "skipped") & rows["params"].str.contains("solver")]
     if len(skipped):
         names = sorted({json.loads(p)["solver"] for p in skipped["params"]})
-        parts += [f"Not installed here, so skipped: {', '.join(names)}.", ""]
+        out.append(Text(f"Not installed here, so skipped: {', '.join(names)}."))
     ranked = [f"{s} ({agg.loc[s, 'tick_median_us']:.3g} us)" for s in agg.index]
-    parts += [f"Median per-tick time, fastest first: {', '.join(ranked)}.", ""]
-    fig_path = ctx.figure_path("backends.png")
+    out.append(Text(f"Median per-tick time, fastest first: {', '.join(ranked)}."))
     fig, ax = plots.plt.subplots(figsize=(8, 4))
-    order = agg.index.tolist()
-    y = np.arange(len(order))
+    y = np.arange(len(agg))
     ax.scatter(agg["tick_median_us"], y, label="median", zorder=3)
     ax.scatter(agg["tick_p99_us"], y, marker="|", s=200, label="p99", zorder=3)
     ax.scatter(agg["tick_max_us"], y, marker="x", label="max", zorder=3)
-    ax.set_yticks(y, order)
+    ax.set_yticks(y, agg.index.tolist())
     ax.set_xscale("log")
     ax.set_xlabel("time per tick [us] (log)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     ax.set_title("mpc per-tick time by QP back end")
-    plots.save(fig, fig_path)
-    parts.append(ctx.link("backends.png", "Per-tick time of mpc by QP back end"))
-    return parts
+    plots.save(fig, ctx.figure_path("backends.png"))
+    out.append(ctx.figure("backends.png", "Per-tick time of mpc by QP back end"))
+    return out
 
 
 def _backend_spread(backends: pd.DataFrame, ctx: SectionContext) -> pd.Series | None:
@@ -592,3 +561,170 @@ def _backend_spread(backends: pd.DataFrame, ctx: SectionContext) -> pd.Series | 
     return pd.Series(
         {s: float(np.abs(c[:, 0] - saved[anchor][:, 0]).max()) for s, c in saved.items()}
     )
+
+
+# -- replanning ---------------------------------------------------------------------------
+@builder("replanning")
+def replanning_section(rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
+    ok = rows[rows["status"] == "ok"]
+    ids = ok["scenario"].map(parse_scenario)
+    ok = ok.assign(change=ids.map(lambda s: s.name), lead_s=ids.map(lambda s: s.lead_s))
+    out: list[Block] = []
+    for change, group in ok.groupby("change", sort=True):
+        stem = stem_of(change)
+        plots.error_against(
+            group,
+            "lead_s",
+            [
+                ("zmp_realized_max_m", "realized ZMP error, max [m]"),
+                ("com_max_m", "CoM error vs exact, max [m]"),
+                ("support_violation_max_m", "support violation, max [m]"),
+            ],
+            ctx.figure_path(f"{stem}.png"),
+            f"Error against announcement lead time, {change}",
+            "lead time L [s]",
+        )
+        out.append(ctx.figure(f"{stem}.png", f"Error against lead time, {change} {LOG_NOTE}"))
+        out.append(
+            Table(
+                f"Realized ZMP error, max [mm], on `{change}` against lead time.",
+                pivot_mm(group, "generator", "lead_s", "zmp_realized_max_m"),
+            )
+        )
+        out += _replanning_prose(group, change)
+    return out
+
+
+def _replanning_prose(group: pd.DataFrame, change: str) -> list[Block]:
+    errors = group.pivot_table(index="lead_s", columns="generator", values="zmp_realized_max_m")
+    preview = group.groupby("generator")["preview_s"].first()
+    parts = []
+    for gen in errors.columns:
+        series = errors[gen].dropna()
+        settled = series.iloc[-1]
+        near = series.index[series <= 1.1 * settled]
+        enough = near.min() if len(near) else float("nan")
+        parts.append(
+            f"`{gen}` (preview {preview[gen]:.3g} s) is within 10 % of its "
+            f"{series.index.max():g} s error from L = {enough:g} s on"
+        )
+    return [Text(f"On `{change}`: " + "; ".join(parts) + ".")]
+
+
+# -- robustness ---------------------------------------------------------------------------
+@builder("robustness")
+def robustness_section(rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
+    ok = rows[rows["status"] == "ok"]
+    out: list[Block] = []
+    for scenario, group in ok.groupby("scenario", sort=False):
+        table = pd.DataFrame(
+            {
+                "generator": group["generator"].to_numpy(),
+                "start offset [mm]": group["start_offset_m"].to_numpy() * MM,
+                "CoM vs exact from rest, max [mm]": group["com_max_m"].to_numpy() * MM,
+                "realized ZMP max [mm]": group["zmp_realized_max_m"].to_numpy() * MM,
+                "support violation [mm]": group["support_violation_max_m"].to_numpy() * MM,
+            }
+        )
+        out.append(Table(f"Perturbed start on `{scenario}`.", table))
+        honour = group.loc[group["start_offset_m"] < 1e-9, "generator"].tolist()
+        ignore = group.loc[group["start_offset_m"] >= 1e-9, "generator"].tolist()
+        text = f"On `{scenario}`, {len(honour)} generator(s) start from the perturbed state"
+        text += f" ({', '.join(honour)})" if honour else ""
+        text += f"; {', '.join(ignore)} start elsewhere." if ignore else "."
+        out.append(Text(text))
+    return out
+
+
+# -- compute ------------------------------------------------------------------------------
+@builder("timing")
+def timing_section(rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
+    ok = rows[rows["status"] == "ok"]
+    out: list[Block] = []
+    online = ok[ok["step_us_median"].notna()]
+    fig, ax = plots.plt.subplots(figsize=(8, 4.5))
+    for j, (gen, group) in enumerate(online.groupby("generator", sort=True)):
+        g = group.groupby("preview_s").agg(
+            median=("step_us_median", "median"), p99=("step_us_p99", "median")
+        )
+        ax.plot(g.index, g["median"], marker="o", color=f"C{j}", label=f"{gen} median")
+        ax.plot(g.index, g["p99"], ls=":", color=f"C{j}", label=f"{gen} p99")
+    ax.set_yscale("log")
+    ax.set_xlabel("preview [s]")
+    ax.set_ylabel("time per tick [us] (log)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, ncol=2)
+    ax.set_title("Per-tick compute against preview (both axes per tick)")
+    plots.save(fig, ctx.figure_path("per-tick.png"))
+    out.append(
+        ctx.figure(
+            "per-tick.png",
+            "Per-tick compute per generator against preview (median solid, p99 dotted; log scale)",
+        )
+    )
+    table = ok.groupby(["generator", "preview_s"]).agg(
+        tick_median_us=("step_us_median", "median"),
+        tick_p99_us=("step_us_p99", "median"),
+        tick_max_us=("step_us_max", "max"),
+        setup_ms=("setup_ms", "median"),
+        compute_ms=("compute_ms", "median"),
+        com_max_mm=("com_max_m", "max"),
+    )
+    table["com_max_mm"] *= MM
+    out.append(
+        Table(
+            "Compute per generator and preview (median over scenarios; CoM error: worst scenario).",
+            table.reset_index(),
+        )
+    )
+    # accuracy against compute: the Pareto front over every run
+    per_run = ok.assign(label=[label(r) for _, r in ok.iterrows()])
+    agg = per_run.groupby("label").agg(
+        compute_ms=("compute_ms", "median"),
+        com_max_m=("com_max_m", "max"),
+        generator=("generator", "first"),
+    )
+    agg = agg[agg["com_max_m"] > 0]  # exact's own CoM error is zero by definition
+    front = pareto_front(agg["compute_ms"].to_numpy(), agg["com_max_m"].to_numpy())
+    fig, ax = plots.plt.subplots(figsize=(8, 5))
+    for j, (gen, group) in enumerate(agg.groupby("generator")):
+        ax.scatter(group["compute_ms"], group["com_max_m"], color=f"C{j}", label=gen)
+    pts = agg.iloc[front].sort_values("compute_ms")
+    ax.plot(pts["compute_ms"], pts["com_max_m"], color="k", lw=1, ls="--", label="Pareto front")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("compute for the whole walk [ms] (set-up + ticks, log)")
+    ax.set_ylabel("CoM error vs exact, max [m] (log)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    ax.set_title("Accuracy against compute")
+    plots.save(fig, ctx.figure_path("pareto.png"))
+    out.append(
+        ctx.figure(
+            "pareto.png",
+            "Accuracy against compute, every configuration; the "
+            "dashed line joins the Pareto-optimal ones",
+        )
+    )
+    front_table = pts.reset_index().rename(columns={"label": "configuration"})
+    front_table["com_max_m"] *= MM
+    out.append(
+        Table(
+            "The Pareto front: no other configuration is both faster and more "
+            "accurate (CoM error in mm).",
+            front_table.rename(columns={"com_max_m": "com_max_mm"}),
+        )
+    )
+    return out
+
+
+def pareto_front(cost: np.ndarray, error: np.ndarray) -> list[int]:
+    """Indices of the points no other point beats in both cost and error."""
+    keep = []
+    for i in range(len(cost)):
+        dominated = np.any(
+            (cost <= cost[i]) & (error <= error[i]) & ((cost < cost[i]) | (error < error[i]))
+        )
+        if not dominated:
+            keep.append(i)
+    return keep

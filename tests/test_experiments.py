@@ -1,0 +1,72 @@
+"""Experiment files are data, checked whole before anything runs."""
+
+from pathlib import Path
+
+import pytest
+
+from zmpbench.cli import main
+from zmpbench.errors import ExperimentError
+from zmpbench.experiments import experiment_names, load_experiment
+
+ROOT = Path(__file__).resolve().parent.parent
+GOOD = 'title = "t"\nscenarios = ["straight"]\n[[runs]]\ngenerator = "kajita-preview"\n'
+
+
+@pytest.mark.parametrize(
+    "text, key, problem",
+    [
+        (
+            GOOD.replace("kajita-preview", "kajita-previwe"),
+            "runs[0].generator",
+            "unknown generator 'kajita-previwe'",
+        ),
+        (GOOD + "params = { horizon = 3 }\n", "runs[0].params.horizon", "has no such parameter"),
+        (GOOD + 'params = { preview_samples = "long" }\n', "runs[0]", "preview_samples must be"),
+        (GOOD.replace('["straight"]', '["moonwalk"]'), "scenarios", "unknown scenario"),
+        (GOOD.replace('["straight"]', '"straight"'), "scenarios", "must be a list"),
+        (
+            GOOD + "grid = { preview_samples = 40 }\n",
+            "runs[0].grid.preview_samples",
+            "non-empty list",
+        ),
+        (GOOD + "colour = 3\n", "runs[0].colour", "unknown key"),
+        ("title = 3\n" + GOOD.split("\n", 1)[1], "title", "must be a str"),
+        (GOOD.replace("[[runs]]", "[[runs]\n"), "not valid TOML", ""),
+    ],
+)
+def test_malformed_files_fail_with_file_key_and_problem(tmp_path, capsys, text, key, problem):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ExperimentError) as info:
+        load_experiment(path)
+    message = str(info.value)
+    assert message.startswith("bad.toml: ") and key in message and problem in message
+    # through the CLI: exit code 2, one line, and nothing ran
+    out = tmp_path / "out"
+    assert main(["run", "all", "--experiments", str(tmp_path), "--out", str(out)]) == 2
+    assert "bad.toml" in capsys.readouterr().err
+    assert not (out / "results.csv").exists()
+
+
+@pytest.mark.parametrize("name", experiment_names(ROOT / "experiments"))
+def test_every_shipped_experiment_loads_in_both_modes(name):
+    full = load_experiment(ROOT / "experiments" / f"{name}.toml")
+    quick = load_experiment(ROOT / "experiments" / f"{name}.toml", quick=True)
+    assert full.jobs and quick.jobs and len(quick.jobs) <= len(full.jobs)
+
+
+def test_grids_expand_as_cartesian_products(tmp_path):
+    path = tmp_path / "g.toml"
+    path.write_text(
+        'scenarios = ["straight", "turn:stepped"]\n[[runs]]\ngenerator = "mpc"\n'
+        "grid = { horizon = [8, 16], constraints = [true, false] }\n"
+    )
+    exp = load_experiment(path)
+    assert len(exp.jobs) == 8
+    assert {j.scenario for j in exp.jobs} == {"straight-v1:ramped", "turn-v1:stepped"}
+    assert {(j.params["horizon"], j.params["constraints"]) for j in exp.jobs} == {
+        (8, True),
+        (8, False),
+        (16, True),
+        (16, False),
+    }
