@@ -1,9 +1,7 @@
-"""Every registered generator, run through the runner on short walks."""
+"""Results rows of generators run through the benchmark (conformance: test_testing.py)."""
 
-import numpy as np
 import pytest
 
-from zmpbench import make, registry, run
 from zmpbench.bench import Job, evaluate
 from zmpbench.results import COLUMNS
 
@@ -29,17 +27,6 @@ REQUIRED = [
     "error",
     "zmpbench_version",
 ]
-
-
-@pytest.mark.parametrize("generator_id", sorted(registry()))
-def test_generator_runs_and_is_deterministic(generator_id, model, ramped):
-    a = run(make(generator_id), ramped, model)
-    b = run(make(generator_id), ramped, model)
-    assert a.ok, a.error
-    assert a.com.shape == (ramped.n, 3, 2) and np.all(np.isfinite(a.com))
-    assert np.array_equal(a.com, b.com)
-    gen = make(generator_id)
-    assert make(generator_id, **gen.get_params()).get_params() == gen.get_params()
 
 
 def test_results_row_has_the_documented_columns():

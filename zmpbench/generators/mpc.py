@@ -42,6 +42,7 @@ failure is counted in the trajectory's extras (``failed_ticks``, ``solver_status
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from dataclasses import dataclass
 
@@ -60,6 +61,13 @@ from zmpbench.scenarios import MAX_EDGES, SupportWindow
 #: about two iterations here) take the median solve from ~55 us to ~37 us on the turn
 #: walk; measured in experiments/mpc, not assumed.
 OSQP_SETTINGS = {"rho": 0.03, "check_termination": 2}
+
+
+def _check_non_negative(name: str, value: object) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ParameterError(f"{name} must be a number, got {value!r}")
+    if not (math.isfinite(value) and value >= 0):
+        raise ParameterError(f"{name} must be finite and >= 0, got {value!r}")
 
 
 def horizon_intervals(dt_s: float, ratio: int, horizon: int) -> np.ndarray:
@@ -192,14 +200,14 @@ class LinearMpc(OnlineGenerator):
         check_positive("horizon", horizon, integer=True)
         check_positive("q_zmp", q_zmp)
         check_positive("r_jerk", r_jerk)
-        if not isinstance(q_vel, int | float) or q_vel < 0:
-            raise ParameterError(f"q_vel must be a number >= 0, got {q_vel!r}")
+        _check_non_negative("q_vel", q_vel)
         check_choice("jerk_term", jerk_term, ("jerk", "increment"))
         check_choice("terminal", terminal, ("capture", "none"))
         if not isinstance(constraints, bool):
             raise ParameterError(f"constraints must be true or false, got {constraints!r}")
-        if not isinstance(margin_m, int | float) or not 0 <= margin_m < 0.5:
-            raise ParameterError(f"margin_m must be a number in [0, 0.5) m, got {margin_m!r}")
+        _check_non_negative("margin_m", margin_m)
+        if margin_m >= 0.5:
+            raise ParameterError(f"margin_m must be below 0.5 m, got {margin_m!r}")
         if not isinstance(solver, str):
             raise ParameterError(f"solver must be a string, got {solver!r}")
         check_positive("eps", eps)
