@@ -53,6 +53,16 @@ def cmd_list(args: argparse.Namespace) -> int:
     model = CartTable()
     rows = []
     for gid, cls in sorted(registry().items()):
+        reason = cls.unavailable_reason()
+        if reason:
+            rows.append(
+                {
+                    "generator": gid,
+                    "preview (defaults)": f"unavailable: {reason}",
+                    "description": cls.description,
+                }
+            )
+            continue
         try:
             gen = cls()
             gen.setup(model)

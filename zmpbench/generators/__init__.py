@@ -1,6 +1,15 @@
 """Built-in generators; importing this package registers them."""
 
-from zmpbench.generators import exact, kajita, mpc, pzcsa, pzcsa_dc, pzcsa_lpf  # noqa: F401
+from zmpbench.generators import (  # noqa: F401
+    drake_zmp,
+    exact,
+    kajita,
+    mpc,
+    placo_lipm,
+    pzcsa,
+    pzcsa_dc,
+    pzcsa_lpf,
+)
 from zmpbench.generators.base import (
     Generator,
     OfflineGenerator,

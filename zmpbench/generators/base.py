@@ -80,6 +80,11 @@ class Generator(abc.ABC):
         """Method-specific facts worth keeping with the run (JSON-serialisable)."""
         return {}
 
+    @classmethod
+    def unavailable_reason(cls) -> str | None:
+        """Why this generator cannot run here (a missing optional package), or None."""
+        return None
+
 
 class OnlineGenerator(Generator):
     """A generator driven tick by tick with a bounded preview window.

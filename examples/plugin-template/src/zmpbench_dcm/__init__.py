@@ -1,0 +1,66 @@
+"""A divergent-component-of-motion (DCM) preview generator for zmpbench.
+
+For the LIPM, the DCM xi = c + c'/w obeys xi' = w (xi - p); its bounded solution is the
+exponentially weighted future ZMP, xi(t) = w * integral_t^inf exp(-w (s - t)) p(s) ds.
+With the reference held between samples and after the window's last one:
+
+    xi(k) = sum_{j<N} (e^{-wTj} - e^{-wT(j+1)}) p(k+j) + e^{-wTN} p(k+N)
+
+and the CoM converges to the DCM, c' = w (xi - c), integrated exactly over a tick with xi
+held: c(k+1) = xi + (c(k) - xi) e^{-wT}. The emitted acceleration is the LIPM's own,
+c'' = w^2 (c - p), so the model ZMP equals the reference; the positions realize another
+ZMP, which zmpbench's realized-ZMP metric shows.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from zmpbench import OnlineGenerator
+from zmpbench.errors import ParameterError
+
+__all__ = ["DcmPreview"]
+
+
+class DcmPreview(OnlineGenerator):
+    """DCM from the exponentially weighted preview of the reference ZMP.
+
+    Parameters
+    ----------
+    preview_samples : future reference samples N used for the DCM.
+    """
+
+    def __init__(self, preview_samples: int = 320) -> None:
+        super().__init__()
+        if (
+            isinstance(preview_samples, bool)
+            or not isinstance(preview_samples, int)
+            or (preview_samples < 1)
+        ):
+            raise ParameterError(
+                f"preview_samples must be a positive integer, got {preview_samples!r}"
+            )
+        self.preview_samples_ = preview_samples
+
+    @property
+    def preview_samples(self) -> int:
+        return self.preview_samples_
+
+    def setup(self, model) -> None:
+        super().setup(model)
+        w, T, N = model.omega, model.dt_s, self.preview_samples_
+        decay = np.exp(-w * T * np.arange(N + 1))
+        self.weights = np.r_[decay[:-1] - decay[1:], decay[-1]]  # sums to one
+        self.w, self.w2, self.hold = w, model.omega2, math.exp(-w * T)
+
+    def reset(self, x0, zmp0) -> None:
+        self.c = np.asarray(x0[0], dtype=float).copy()
+
+    def step(self, window):
+        xi = self.weights @ window
+        c = self.c
+        state = np.stack([c, self.w * (xi - c), self.w2 * (c - window[0])])
+        self.c = xi + (c - xi) * self.hold
+        return state, None
