@@ -225,7 +225,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     results_path = out / ("results-quick.csv" if args.quick else "results.csv")
     if args.timeout <= 0:
         raise UsageError(f"--timeout must be positive, got {args.timeout}")
-    from zmpbench.executors import DaskExecutor, LocalExecutor
+    from zmpbench.executors import DaskExecutor, FreshProcessExecutor, LocalExecutor
 
     if args.scheduler:
         executor = DaskExecutor(args.scheduler, args.timeout)
@@ -236,17 +236,30 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise UsageError(f"--jobs must be at least 1, got {n_jobs}")
         executor = LocalExecutor(n_jobs, args.timeout)
         where = f"{n_jobs} local process(es)"
-    # experiments that measure time run one job at a time, alone on the machine
-    alone = [job for e in chosen if e.exclusive and not args.scheduler for job in e.jobs]
-    shared = [job for job in jobs if job not in set(alone)]
+    # experiments that measure time run one job at a time, alone on the machine; those
+    # that measure memory, each in a fresh interpreter
+    fresh = [job for e in chosen if e.fresh_process and not args.scheduler for job in e.jobs]
+    alone = [
+        job
+        for e in chosen
+        if e.exclusive and not e.fresh_process and not args.scheduler
+        for job in e.jobs
+    ]
+    separate = set(alone) | set(fresh)
+    shared = [job for job in jobs if job not in separate]
     print(
         f"{len(jobs)} runs in {len(chosen)} experiment(s) on {where}"
-        + (f" ({len(alone)} of them one at a time)" if alone else ""),
+        + (f" ({len(alone) + len(fresh)} of them one at a time)" if alone or fresh else ""),
         file=sys.stderr,
     )
     ran = failed = skipped = 0
     try:
-        for batch, runner in ((shared, executor), (alone, LocalExecutor(1, args.timeout))):
+        batches = (
+            (shared, executor),
+            (alone, LocalExecutor(1, args.timeout)),
+            (fresh, FreshProcessExecutor(args.timeout)),
+        )
+        for batch, runner in batches:
             if batch:
                 counts = execute(batch, results_path, runner, rerun=args.rerun)
                 ran, failed, skipped = (

@@ -148,3 +148,55 @@ def _prewarm(jobs: list[Job]) -> None:
             reference_and_exact(scenario, model)
         except Exception:  # the job itself will report it as a failed row
             pass
+
+
+class FreshProcessExecutor:
+    """Each job in a fresh Python interpreter, one at a time, recording its peak memory.
+
+    Used for experiments that measure memory: a forked child would count its parent's
+    pages, a fresh interpreter counts what one run (imports included) needs. Generators
+    must be importable (built-in or installed plugins).
+    """
+
+    def __init__(self, timeout_s: float = DEFAULT_TIMEOUT_S) -> None:
+        self.timeout_s = float(timeout_s)
+
+    def map_unordered(self, jobs: Iterable[Job]) -> Iterator[dict[str, Any]]:
+        import subprocess
+        import sys
+
+        for job in jobs:
+            try:
+                proc = subprocess.run(
+                    [sys.executable, "-m", "zmpbench.executors"],
+                    input=pickle.dumps(job),
+                    capture_output=True,
+                    timeout=self.timeout_s,
+                )
+            except subprocess.TimeoutExpired:
+                yield failed_row(job, f"timed out after {self.timeout_s:g} s (--timeout)")
+                continue
+            try:
+                yield pickle.loads(proc.stdout)
+            except Exception:
+                tail = proc.stderr.decode(errors="replace").strip().splitlines()[-1:]
+                yield failed_row(
+                    job,
+                    f"interpreter exited with {proc.returncode}: "
+                    f"{tail[0] if tail else 'no output'}",
+                )
+
+
+def _fresh_main() -> None:
+    """Entry of a fresh interpreter: a pickled Job on stdin, the pickled row on stdout."""
+    import resource
+    import sys
+
+    job = pickle.loads(sys.stdin.buffer.read())
+    row = evaluate(job)
+    row["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    sys.stdout.buffer.write(pickle.dumps(row))
+
+
+if __name__ == "__main__":
+    _fresh_main()

@@ -8,6 +8,7 @@ An experiment file::
     report = "preview-sweep"       # report builder (zmpbench.report)
     scenarios = ["straight:ramped", "straight:stepped"]   # or ["*"]: every scenario
     exclusive = true               # run these one at a time, alone (timing experiments)
+    fresh_process = true           # each run in a fresh interpreter, peak memory recorded
     save_trajectories = ["hong-pzcsa"]   # generators whose trajectories figures draw
     figure_scenarios = ["straight"]      # where to save them (default: every scenario)
 
@@ -45,6 +46,7 @@ from zmpbench.scenarios import all_scenario_ids, parse_scenario
 _TOP_KEYS = {
     "title",
     "exclusive",
+    "fresh_process",
     "description",
     "order",
     "report",
@@ -69,6 +71,7 @@ class Experiment:
     report: str
     model: CartTable
     exclusive: bool = False
+    fresh_process: bool = False
     jobs: list[Job] = field(default_factory=list)
     skipped: list[tuple[str, str]] = field(default_factory=list)
 
@@ -152,7 +155,8 @@ def load_experiment(
 
     trajectory_dir = str(Path(trajectory_root) / name / "trajectories") if trajectory_root else None
     exclusive = _typed(data, "exclusive", bool, False, fail)
-    experiment = Experiment(name, path, title, description, order, report, model, exclusive)
+    fresh = _typed(data, "fresh_process", bool, False, fail)
+    experiment = Experiment(name, path, title, description, order, report, model, exclusive, fresh)
     for i, spec in enumerate(runs):
         key = f"runs[{i}]"
         if not isinstance(spec, dict):

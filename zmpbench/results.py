@@ -45,6 +45,7 @@ COLUMNS: dict[str, str] = {
     "step_us_median": "float64",
     "step_us_p99": "float64",
     "step_us_max": "float64",
+    "peak_rss_mb": "float64",
 }
 for _prefix in ("zmp", "zmp_realized", "zmp_claimed", "com"):
     for _axis in ("x", "y"):
@@ -60,7 +61,14 @@ COLUMNS.update(
 )
 
 #: columns that measure time, which differ between otherwise identical runs
-TIMING_COLUMNS = ("setup_ms", "compute_ms", "step_us_median", "step_us_p99", "step_us_max")
+TIMING_COLUMNS = (
+    "setup_ms",
+    "compute_ms",
+    "step_us_median",
+    "step_us_p99",
+    "step_us_max",
+    "peak_rss_mb",
+)
 
 
 def params_json(params: dict[str, Any]) -> str:

@@ -177,22 +177,20 @@ def pad_end(values: np.ndarray, preview: int) -> np.ndarray:
 class WindowSource:
     """What a generator may see at tick k: the samples k .. k + preview, copied.
 
-    Each plan revision (the plan as known from some tick on, see :class:`Revision`) is
-    padded at its end with its last value; at tick k the window is cut from the newest
-    revision known at k, so a generator never sees a change before it is announced.
+    Past its end the reference holds its last value. At tick k the window is cut from the
+    newest plan revision known at k (see :class:`Revision`), so a generator never sees a
+    change before it is announced. Windows are gathered with clipped indices rather than
+    from padded copies, to keep a long walk's memory at one copy of its arrays.
     """
 
     def __init__(self, reference: Reference, preview: int, support: bool = False) -> None:
         self.preview = preview
-        self._starts = []
-        self._zmp, self._H, self._h = [], [], []
-        for revision in reference.revisions():
-            self._starts.append(revision.known_from)
-            self._zmp.append(pad_end(revision.zmp, preview))
-            if support:
-                H, h = revision.halfplanes()
-                self._H.append(pad_end(H, preview))
-                self._h.append(pad_end(h, preview))
+        self._offsets = np.arange(preview + 1)
+        self._last = reference.n - 1
+        revisions = reference.revisions()
+        self._starts = [r.known_from for r in revisions]
+        self._zmp = [r.zmp for r in revisions]
+        self._support = [r.halfplanes() for r in revisions] if support else []
 
     def _revision(self, k: int) -> int:
         i = len(self._starts) - 1
@@ -200,14 +198,19 @@ class WindowSource:
             i -= 1
         return i
 
+    def _index(self, k: int) -> np.ndarray | slice:
+        if k + self.preview <= self._last:
+            return slice(k, k + self.preview + 1)
+        return np.minimum(self._offsets + k, self._last)
+
     def zmp(self, k: int) -> np.ndarray:
         """(preview + 1, 2) reference ZMP of ticks k .. k + preview [m], as known at k."""
-        return self._zmp[self._revision(k)][k : k + self.preview + 1].copy()
+        return self._zmp[self._revision(k)][self._index(k)].copy()
 
     def support(self, k: int) -> SupportWindow:
-        i = self._revision(k)
-        sl = slice(k, k + self.preview + 1)
-        return SupportWindow(self._H[i][sl].copy(), self._h[i][sl].copy())
+        H, h = self._support[self._revision(k)]
+        index = self._index(k)
+        return SupportWindow(H[index].copy(), h[index].copy())
 
 
 @dataclass(frozen=True)

@@ -46,7 +46,6 @@ import math
 from collections import Counter
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
@@ -105,6 +104,8 @@ def mpc_matrices(
     jerk_term: str,
 ) -> MpcMatrices:
     """Write the MPC cost with CasADi and extract its constant matrices."""
+    import casadi as ca  # only the MPC's set-up needs it
+
     M, w2 = len(intervals), model.omega2
     Tm = float(intervals.max())
     C = ca.DM([[1.0, 0.0, -1.0 / w2]])

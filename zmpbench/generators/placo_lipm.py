@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib.util
 import time
+import warnings
 
 import numpy as np
 
@@ -79,7 +80,9 @@ class PlacoLipm(OnlineGenerator):
     def setup(self, model: CartTable) -> None:
         super().setup(model)
         try:
-            import placo
+            with warnings.catch_warnings():  # placo imports hppfcl under its old name
+                warnings.simplefilter("ignore", DeprecationWarning)
+                import placo
         except ImportError:
             raise MissingDependency(f"placo is not installed ({INSTALL})") from None
         self._placo = placo

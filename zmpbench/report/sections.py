@@ -728,3 +728,144 @@ def pareto_front(cost: np.ndarray, error: np.ndarray) -> list[int]:
         if not dominated:
             keep.append(i)
     return keep
+
+
+# -- external peers -----------------------------------------------------------------------
+def _solve_us(extras: object) -> float:
+    try:
+        return float(json.loads(extras).get("solve_us_median", np.nan))
+    except (TypeError, ValueError, AttributeError):
+        return float("nan")
+
+
+@builder("peers")
+def peers_section(rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
+    ok = rows[rows["status"] == "ok"]
+    # time per QP solve: the peers record theirs; mpc solves one QP at every tick
+    solve_us = ok["extras"].map(_solve_us)
+    solve_us = solve_us.where(ok["generator"] != "mpc", ok["step_us_median"])
+    ok = ok.assign(label=[label(r) for _, r in ok.iterrows()], solve_us=solve_us)
+    out: list[Block] = []
+    table = ok.groupby("label").agg(
+        zmp_realized_max_mm=("zmp_realized_max_m", "max"),
+        com_max_mm=("com_max_m", "max"),
+        support_violation_mm=("support_violation_max_m", "max"),
+        tick_median_us=("step_us_median", "median"),
+        tick_p99_us=("step_us_p99", "median"),
+        solve_median_us=("solve_us", "median"),
+        setup_ms=("setup_ms", "median"),
+        compute_ms=("compute_ms", "median"),
+    )
+    for column in ("zmp_realized_max_mm", "com_max_mm", "support_violation_mm"):
+        table[column] *= MM
+    out.append(
+        Table(
+            f"Every configuration over {ok['scenario'].nunique()} scenarios: errors "
+            "(worst scenario), per-tick and per-solve time (median), set-up and total "
+            "compute.",
+            table.reset_index().rename(columns={"label": "generator"}),
+        )
+    )
+    out += _peer_ratios(ok)
+    skipped = rows[rows["status"] == "skipped"]
+    if len(skipped):
+        out.append(
+            Text(
+                f"Skipped for a missing optional package: "
+                f"{', '.join(sorted(set(skipped['generator'])))} "
+                f"({skipped['error'].iloc[0]})."
+            )
+        )
+    return out
+
+
+def _peer_ratios(ok: pd.DataFrame) -> list[Block]:
+    """Ratios against each peer on the scenarios both ran, one table per pair."""
+
+    def pick(generator: str, **params) -> pd.DataFrame:
+        rows = ok[ok["generator"] == generator]
+        keep = [all(json.loads(p).get(k) == v for k, v in params.items()) for p in rows["params"]]
+        return rows[keep].drop_duplicates("scenario").set_index("scenario")
+
+    pairs = [
+        (
+            "exact",
+            pick("exact"),
+            "drake-zmp (r = 1e-6)",
+            pick("drake-zmp", r=1e-6),
+            "compute_ms",
+            "whole-plan compute",
+        ),
+        (
+            "mpc",
+            pick("mpc"),
+            "placo-lipm",
+            pick("placo-lipm"),
+            "solve_us",
+            "time per QP solve (equal horizon)",
+        ),
+        (
+            "kajita-preview",
+            pick("kajita-preview"),
+            "drake-zmp-receding (1.6 s window)",
+            pick("drake-zmp-receding", r=1e-6),
+            "compute_ms",
+            "whole-walk compute",
+        ),
+    ]
+    out: list[Block] = []
+    for ours, a, peer, b, time_col, time_name in pairs:
+        common = a.index.intersection(b.index)
+        if common.empty:
+            continue
+        frame = pd.DataFrame(
+            {
+                "scenario": common,
+                # exact's CoM error is zero by definition: show both, not their ratio
+                f"{ours} CoM error [mm]": a.loc[common, "com_max_m"].to_numpy() * MM,
+                "peer CoM error [mm]": b.loc[common, "com_max_m"].to_numpy() * MM,
+                "realized ZMP error ratio": (
+                    a.loc[common, "zmp_realized_max_m"] / b.loc[common, "zmp_realized_max_m"]
+                ).to_numpy(),
+                f"{time_name} ratio": (
+                    a.loc[common, time_col] / b.loc[common, time_col]
+                ).to_numpy(),
+            }
+        )
+        out.append(Table(f"`{ours}` against {peer} (ratio < 1: zmpbench's is smaller).", frame))
+    return out
+
+
+# -- memory -------------------------------------------------------------------------------
+@builder("memory")
+def memory_section(rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
+    ok = rows[rows["status"] == "ok"]
+    table = pd.DataFrame(
+        {
+            "generator": ok["generator"].to_numpy(),
+            "scenario": ok["scenario"].to_numpy(),
+            "ticks": ok["n_samples"].to_numpy(),
+            "peak memory [MB]": ok["peak_rss_mb"].to_numpy(),
+            "compute [s]": ok["compute_ms"].to_numpy() / 1e3,
+            "tick median [us]": ok["step_us_median"].to_numpy(),
+        }
+    ).sort_values("peak memory [MB]")
+    out: list[Block] = [
+        Table(
+            "Peak resident memory (imports included) and compute of one run, "
+            "each in a fresh interpreter.",
+            table,
+        )
+    ]
+    if len(table):
+        low = table.iloc[0]
+        high = table.iloc[-1]
+        out.append(
+            Text(
+                f"Peak memory ranges from {low['peak memory [MB]']:.0f} MB (`{low['generator']}`) "
+                f"to {high['peak memory [MB]']:.0f} MB (`{high['generator']}`); "
+                f"{int((table['peak memory [MB]'] < 200).sum())} of {len(table)} runs stay under "
+                "200 MB."
+            )
+        )
+    return out
