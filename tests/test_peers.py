@@ -21,8 +21,8 @@ def test_drake_offline_agrees_with_exact(model, ramped):
     distance scale with it (about 1e-5 m at R = 1e-6; 5 cm at Drake's default 0.1).
     """
     exact, _ = exact_com(model, ramped.zmp)
-    tight = run(make("drake-zmp", r=1e-6), ramped, model)
-    loose = run(make("drake-zmp"), ramped, model)
+    tight = run(make("drake-zmp"), ramped, model)  # zmpbench's default R = 1e-6
+    loose = run(make("drake-zmp", r=0.1), ramped, model)  # Drake's own default
     assert tight.ok and loose.ok
     assert np.abs(tight.com[:, 0] - exact[:, 0]).max() < 2e-5
     assert np.abs(loose.com[:, 0] - exact[:, 0]).max() > 1e-2

@@ -644,9 +644,15 @@ def get_scenario(spec: str, dt_s: float = 0.005) -> Reference:
     return ref
 
 
-def all_scenario_ids() -> Iterator[str]:
-    """Every named scenario in both conventions (replans at the default lead time)."""
+def all_scenario_ids(replanning: bool = False) -> Iterator[str]:
+    """Every named scenario in both conventions ('*' in an experiment file).
+
+    replanning : also the online-replanning scenarios (at the default lead time); they
+    have their own experiment, and an offline method's error on them is the change itself.
+    """
     for name, entry in SCENARIOS.items():
+        if entry.original is not None and not replanning:
+            continue
         lead = DEFAULT_LEAD_S if entry.original is not None else None
         for convention in CONVENTIONS:
             yield str(ScenarioId(name, convention, None, lead))

@@ -3,9 +3,10 @@
 ``pydrake.planning.ZmpPlanner`` solves the continuous-time LQR of the LIPM with state
 [c; c'] and input c'' for the cost integral (y - y_d)^T Qy (y - y_d) + u^T R u, where
 y = c - c''/w^2 is the ZMP and y_d the desired ZMP given as a PiecewisePolynomial (here
-the first-order hold of the reference samples). Drake's default R is 0.1; the
-experiments use R = 1e-6, the weight of the other methods, where its CoM comes within
-~1e-5 m of ``exact``. Optional: ``pip install 'zmpbench[peers]'``.
+the first-order hold of the reference samples). Drake's own default R is 0.1; zmpbench
+defaults to R = 1e-6, the weight the other methods use, where its CoM comes within ~1e-5 m
+of ``exact`` (at R = 0.1 it is ~5 cm off; the peers experiment shows both).
+Optional: ``pip install 'zmpbench[peers]'``.
 """
 
 from __future__ import annotations
@@ -71,10 +72,10 @@ class DrakeZmp(OfflineGenerator):
     Parameters
     ----------
     q : ZMP tracking weight (Qy = q I).
-    r : CoM acceleration weight (R = r I); Drake's default is 0.1.
+    r : CoM acceleration weight (R = r I); Drake's own default is 0.1.
     """
 
-    def __init__(self, q: float = 1.0, r: float = 0.1) -> None:
+    def __init__(self, q: float = 1.0, r: float = 1e-6) -> None:
         super().__init__()
         check_positive("q", q)
         check_positive("r", r)
@@ -114,7 +115,7 @@ class DrakeZmpReceding(OnlineGenerator):
         self,
         preview_samples: int = 320,
         q: float = 1.0,
-        r: float = 0.1,
+        r: float = 1e-6,
         replan_every_s: float = 0.1,
     ) -> None:
         super().__init__()

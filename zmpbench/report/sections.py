@@ -808,7 +808,7 @@ def _peer_ratios(ok: pd.DataFrame) -> list[Block]:
             "kajita-preview",
             pick("kajita-preview"),
             "drake-zmp-receding (1.6 s window)",
-            pick("drake-zmp-receding", r=1e-6),
+            pick("drake-zmp-receding"),
             "compute_ms",
             "whole-walk compute",
         ),
