@@ -251,6 +251,43 @@ def check_positive(name: str, value: Any, integer: bool = False) -> None:
         raise ParameterError(f"{name} must be positive and finite, got {value!r}")
 
 
+def check_non_negative(name: str, value: Any, below: float | None = None) -> None:
+    """Raise ParameterError unless value is a finite number >= 0 (and < ``below``)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ParameterError(f"{name} must be a number, got {value!r}")
+    if not (math.isfinite(value) and value >= 0):
+        raise ParameterError(f"{name} must be finite and >= 0, got {value!r}")
+    if below is not None and value >= below:
+        raise ParameterError(f"{name} must be below {below:g}, got {value!r}")
+
+
+def check_flag(name: str, value: Any) -> None:
+    if not isinstance(value, bool):
+        raise ParameterError(f"{name} must be true or false, got {value!r}")
+
+
+def ticks_per(name: str, period_s: float, model: CartTable) -> int:
+    """How many control ticks make ``period_s``; it must be a whole number of them."""
+    ratio = period_s / model.dt_s
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ParameterError(
+            f"{name}={period_s} must be a multiple of the control period dt_s={model.dt_s}"
+        )
+    return int(round(ratio))
+
+
+def solve_time_extras(solve_s: list[float]) -> dict[str, Any]:
+    """Count, median and max [us] of the solves a re-planning generator made."""
+    if not solve_s:
+        return {}
+    us = np.array(solve_s) * 1e6
+    return {
+        "solves": len(us),
+        "solve_us_median": float(np.median(us)),
+        "solve_us_max": float(us.max()),
+    }
+
+
 def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
     if value not in choices:
         raise ParameterError(f"{name} must be one of {', '.join(choices)}; got {value!r}")

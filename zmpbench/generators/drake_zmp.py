@@ -23,6 +23,7 @@ from zmpbench.generators.base import (
     OnlineGenerator,
     check_positive,
     register,
+    solve_time_extras,
 )
 from zmpbench.model import CartTable
 
@@ -164,12 +165,4 @@ class DrakeZmpReceding(OnlineGenerator):
 
     @property
     def extras(self) -> dict:
-        solves = getattr(self, "solve_s", [])
-        if not solves:
-            return {}
-        us = np.array(solves) * 1e6
-        return {
-            "solves": len(us),
-            "solve_us_median": float(np.median(us)),
-            "solve_us_max": float(us.max()),
-        }
+        return solve_time_extras(getattr(self, "solve_s", []))

@@ -42,7 +42,6 @@ failure is counted in the trajectory's extras (``failed_ticks``, ``solver_status
 
 from __future__ import annotations
 
-import math
 from collections import Counter
 from dataclasses import dataclass
 
@@ -50,7 +49,15 @@ import numpy as np
 import scipy.sparse as sp
 
 from zmpbench.errors import ParameterError
-from zmpbench.generators.base import OnlineGenerator, check_choice, check_positive, register
+from zmpbench.generators.base import (
+    OnlineGenerator,
+    check_choice,
+    check_flag,
+    check_non_negative,
+    check_positive,
+    register,
+    ticks_per,
+)
 from zmpbench.model import CartTable
 from zmpbench.qp import QpBackend, make_backend
 from zmpbench.scenarios import MAX_EDGES, SupportWindow
@@ -60,13 +67,6 @@ from zmpbench.scenarios import MAX_EDGES, SupportWindow
 #: about two iterations here) take the median solve from ~55 us to ~37 us on the turn
 #: walk; measured in experiments/mpc, not assumed.
 OSQP_SETTINGS = {"rho": 0.03, "check_termination": 2}
-
-
-def _check_non_negative(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ParameterError(f"{name} must be a number, got {value!r}")
-    if not (math.isfinite(value) and value >= 0):
-        raise ParameterError(f"{name} must be finite and >= 0, got {value!r}")
 
 
 def horizon_intervals(dt_s: float, ratio: int, horizon: int) -> np.ndarray:
@@ -201,14 +201,11 @@ class LinearMpc(OnlineGenerator):
         check_positive("horizon", horizon, integer=True)
         check_positive("q_zmp", q_zmp)
         check_positive("r_jerk", r_jerk)
-        _check_non_negative("q_vel", q_vel)
+        check_non_negative("q_vel", q_vel)
         check_choice("jerk_term", jerk_term, ("jerk", "increment"))
         check_choice("terminal", terminal, ("capture", "none"))
-        if not isinstance(constraints, bool):
-            raise ParameterError(f"constraints must be true or false, got {constraints!r}")
-        _check_non_negative("margin_m", margin_m)
-        if margin_m >= 0.5:
-            raise ParameterError(f"margin_m must be below 0.5 m, got {margin_m!r}")
+        check_flag("constraints", constraints)
+        check_non_negative("margin_m", margin_m, below=0.5)
         if not isinstance(solver, str):
             raise ParameterError(f"solver must be a string, got {solver!r}")
         check_positive("eps", eps)
@@ -233,13 +230,7 @@ class LinearMpc(OnlineGenerator):
 
     def setup(self, model: CartTable) -> None:
         super().setup(model)
-        ratio = self.mpc_dt_s / model.dt_s
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise ParameterError(
-                f"mpc_dt_s={self.mpc_dt_s} must be a multiple of the control period "
-                f"dt_s={model.dt_s}"
-            )
-        self.ratio = int(round(ratio))
+        self.ratio = ticks_per("mpc_dt_s", self.mpc_dt_s, model)
         intervals = horizon_intervals(model.dt_s, self.ratio, self.horizon)
         self.mats = mpc_matrices(
             model, intervals, self.q_zmp, self.r_jerk, self.q_vel, self.jerk_term

@@ -16,8 +16,16 @@ import warnings
 
 import numpy as np
 
-from zmpbench.errors import MissingDependency, ParameterError
-from zmpbench.generators.base import OnlineGenerator, check_positive, register
+from zmpbench.errors import MissingDependency
+from zmpbench.generators.base import (
+    OnlineGenerator,
+    check_flag,
+    check_non_negative,
+    check_positive,
+    register,
+    solve_time_extras,
+    ticks_per,
+)
 from zmpbench.model import CartTable
 from zmpbench.scenarios import SupportWindow
 
@@ -54,14 +62,8 @@ class PlacoLipm(OnlineGenerator):
         check_positive("horizon", horizon, integer=True)
         check_positive("q_zmp", q_zmp)
         check_positive("r_jerk", r_jerk)
-        if not isinstance(constraints, bool):
-            raise ParameterError(f"constraints must be true or false, got {constraints!r}")
-        if (
-            isinstance(margin_m, bool)
-            or not isinstance(margin_m, int | float)
-            or not (0 <= margin_m < 0.5)
-        ):
-            raise ParameterError(f"margin_m must be a number in [0, 0.5) m, got {margin_m!r}")
+        check_flag("constraints", constraints)
+        check_non_negative("margin_m", margin_m, below=0.5)
         self.mpc_dt_s = mpc_dt_s
         self.horizon = int(horizon)
         self.q_zmp = q_zmp
@@ -86,13 +88,7 @@ class PlacoLipm(OnlineGenerator):
         except ImportError:
             raise MissingDependency(f"placo is not installed ({INSTALL})") from None
         self._placo = placo
-        ratio = self.mpc_dt_s / model.dt_s
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise ParameterError(
-                f"mpc_dt_s={self.mpc_dt_s} must be a multiple of the control period "
-                f"dt_s={model.dt_s}"
-            )
-        self.ratio = int(round(ratio))
+        self.ratio = ticks_per("mpc_dt_s", self.mpc_dt_s, model)
 
     def reset(self, x0: np.ndarray, zmp0: np.ndarray) -> None:
         self.state = np.asarray(x0, dtype=float).copy()
@@ -141,13 +137,7 @@ class PlacoLipm(OnlineGenerator):
 
     @property
     def extras(self) -> dict:
-        solves = getattr(self, "solve_s", [])
-        if not solves:
-            return {}
-        us = np.array(solves) * 1e6
-        return {
-            "solves": len(us),
-            "solve_us_median": float(np.median(us)),
-            "solve_us_max": float(us.max()),
-            "failed_solves": self.failed_solves,
-        }
+        out = solve_time_extras(getattr(self, "solve_s", []))
+        if out:
+            out["failed_solves"] = self.failed_solves
+        return out
