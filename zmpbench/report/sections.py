@@ -156,7 +156,9 @@ def overview_section(rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
                 table.reset_index(),
             )
         )
-        causal = worst.drop(index="exact", errors="ignore")
+        # offline generators read the whole reference: not a finite preview
+        offline = (sel["preview_samples"] >= sel["n_samples"] - 1).groupby(sel["generator"]).any()
+        causal = worst.drop(index=offline[offline].index)
         if not causal.empty:
             best_zmp = causal["zmp_realized_max_m"].idxmin()
             best_com = causal["com_max_m"].idxmin()
@@ -685,6 +687,8 @@ def timing_section(rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
         generator=("generator", "first"),
     )
     agg = agg[agg["com_max_m"] > 0]  # exact's own CoM error is zero by definition
+    diverged = agg[agg["com_max_m"] > 1.0]  # a CoM 1 m off is a failure, not a trade-off
+    agg = agg[agg["com_max_m"] <= 1.0]
     front = pareto_front(agg["compute_ms"].to_numpy(), agg["com_max_m"].to_numpy())
     fig, ax = plots.plt.subplots(figsize=(8, 5))
     for j, (gen, group) in enumerate(agg.groupby("generator")):
@@ -698,14 +702,23 @@ def timing_section(rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
     ax.set_title("Accuracy against compute")
+    ax.xaxis.set_minor_formatter(plots.plt.NullFormatter())
     plots.save(fig, ctx.figure_path("pareto.png"))
     out.append(
         ctx.figure(
             "pareto.png",
-            "Accuracy against compute, every configuration; the "
-            "dashed line joins the Pareto-optimal ones",
+            "Accuracy against compute, every configuration; the dashed line joins the "
+            "Pareto-optimal ones (exact, whose CoM error is zero by definition, is not drawn)",
         )
     )
+    if len(diverged):
+        names = ", ".join(f"`{c}`" for c in diverged.index)
+        out.append(
+            Text(
+                f"Left out of the figure and the front because their CoM ends more "
+                f"than 1 m off (they diverge): {names}."
+            )
+        )
     front_table = pts.reset_index().rename(columns={"label": "configuration"})
     front_table["com_max_m"] *= MM
     out.append(
