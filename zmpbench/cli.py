@@ -136,10 +136,10 @@ def cmd_generate(args: argparse.Namespace) -> int:
             )
         dt = reference.dt_s
     else:
-        dt = args.dt if args.dt is not None else 0.005
-        model_check = CartTable(com_height_m=args.com_height, gravity=args.gravity, dt_s=dt)
-        reference = get_scenario(args.scenario, model_check.dt_s)
+        reference, dt = None, (args.dt if args.dt is not None else 0.005)
     model = CartTable(com_height_m=args.com_height, gravity=args.gravity, dt_s=dt)
+    if reference is None:  # a named scenario, sampled at the model's period
+        reference = get_scenario(args.scenario, model.dt_s)
     generator = make(args.generator, **params)
     traj = run(generator, reference, model)
     if not traj.ok:
