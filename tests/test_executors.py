@@ -166,3 +166,17 @@ def test_dask_executor_gives_the_local_table(tmp_path):
         comparable(read_results(tmp_path / "dask.csv")),
         comparable(read_results(tmp_path / "local.csv")),
     )
+
+
+def test_rows_from_another_machine_are_measured_again(tmp_path, monkeypatch):
+    from zmpbench import bench
+
+    path = tmp_path / "results.csv"
+    jobs = [Job("t", "straight-v1:ramped", "kajita-preview", {"preview_samples": 40})]
+    monkeypatch.setattr(bench, "machine_id", lambda: "elsewhere")
+    execute(jobs, path, progress=None)
+    monkeypatch.setattr(bench, "machine_id", lambda: "here")
+    assert execute(jobs, path, progress=None) == (1, 0, 0)  # not resumed from elsewhere
+    assert execute(jobs, path, progress=None) == (0, 0, 1)  # resumed from here
+    rows = read_results(path)
+    assert list(rows["machine"]) == ["elsewhere", "here"]

@@ -57,6 +57,22 @@ def reference_and_exact(scenario: str, model: CartTable) -> tuple[Reference, np.
     return reference, states
 
 
+@functools.cache
+def machine_id() -> str:
+    """Where results were measured: host name, CPU model and core count.
+
+    A results file resumes only rows measured on this machine; rows from another machine
+    (the committed reports, say) are measured again, and the newest row of a key is the
+    one reports use.
+    """
+    import os
+    import platform
+
+    from zmpbench.report import cpu_name
+
+    return f"{platform.node()} / {cpu_name()} / {os.cpu_count()} cores"
+
+
 def base_row(job: Job) -> dict[str, Any]:
     """The identity columns of a job's results row."""
     return {
@@ -67,6 +83,7 @@ def base_row(job: Job) -> dict[str, Any]:
         "dt_s": job.model.dt_s,
         "com_height_m": job.model.com_height_m,
         "zmpbench_version": __version__,
+        "machine": machine_id(),
         "run_key": job.key,
     }
 
@@ -166,8 +183,9 @@ def execute(
     """Run jobs, appending each row to ``results_path`` as soon as it finishes.
 
     executor : a :mod:`zmpbench.executors` executor (default: one local process at a time).
-    Rows whose run key is already in the file are skipped unless ``rerun`` (the newest
-    row of a key is the one reports use). Returns (ran, failed, skipped).
+    Rows whose run key is already in the file, measured on this machine, are skipped
+    unless ``rerun`` (the newest row of a key is the one reports use). Returns
+    (ran, failed, skipped).
     """
     from zmpbench.executors import LocalExecutor
 
@@ -176,7 +194,8 @@ def execute(
     repair_results(results_path)
     done_keys = set()
     if not rerun:
-        done_keys = set(read_results(results_path)["run_key"].dropna())
+        done = read_results(results_path)
+        done_keys = set(done.loc[done["machine"] == machine_id(), "run_key"].dropna())
     todo = [j for j in jobs if j.key not in done_keys]
     skipped = len(jobs) - len(todo)
     failed = 0

@@ -199,28 +199,25 @@ class QpsolversBackend(QpBackend):
         self.name = solver
         self._qpsolvers = qpsolvers
         self._dense = solver in self.DENSE
+        self._P = self.P.toarray() if self._dense else self.P
+        self._split: tuple | None = None
         self._x0: np.ndarray | None = None
         self._options = solver_options(solver, eps, max_iter)
 
     def solve(self, q, lower, upper, Ax) -> QpResult:
         if Ax is not None:
             self.A = sp.csc_matrix((Ax, self.A.indices, self.A.indptr), shape=self.A.shape)
-        P = self.P.toarray() if self._dense else self.P
+            self._split = None
         G = h = A_eq = b_eq = None
         if lower is not None and self.A.shape[0]:
-            A = sp.csr_matrix(self.A)
             eq = np.isfinite(lower) & (lower == upper)
             above, below = np.isfinite(upper) & ~eq, np.isfinite(lower) & ~eq
-            G = sp.vstack([A[above], -A[below]], format="csc")
+            G, A_eq = self._split_matrices(eq, above, below)
             h = np.concatenate([upper[above], -lower[below]])
-            if eq.any():
-                A_eq, b_eq = sp.csc_matrix(A[eq]), upper[eq]
-            if self._dense:
-                G = G.toarray()
-                A_eq = A_eq.toarray() if A_eq is not None else None
-            if G.shape[0] == 0:
+            b_eq = upper[eq] if A_eq is not None else None
+            if G is not None and G.shape[0] == 0:
                 G = h = None
-        problem = self._qpsolvers.Problem(P, q, G, h, A_eq, b_eq)
+        problem = self._qpsolvers.Problem(self._P, q, G, h, A_eq, b_eq)
         try:
             sol = self._qpsolvers.solve_problem(
                 problem, solver=self.name, initvals=self._x0, **self._options
@@ -231,6 +228,20 @@ class QpsolversBackend(QpBackend):
         if ok:
             self._x0 = sol.x
         return QpResult(sol.x if ok else None, ok, "solved" if ok else "not found")
+
+    def _split_matrices(self, eq, above, below):
+        """(G, A_eq) for rows l = u (equalities), finite u and finite l; kept between ticks
+        while A's values and the pattern of finite bounds stay the same."""
+        key = (eq.tobytes(), above.tobytes(), below.tobytes())
+        if self._split is None or self._split[0] != key:
+            A = sp.csr_matrix(self.A)
+            G = sp.vstack([A[above], -A[below]], format="csc")
+            A_eq = sp.csc_matrix(A[eq]) if eq.any() else None
+            if self._dense:
+                G = G.toarray()
+                A_eq = A_eq.toarray() if A_eq is not None else None
+            self._split = (key, G, A_eq)
+        return self._split[1], self._split[2]
 
 
 def solver_options(solver: str, eps: float, max_iter: int) -> dict[str, Any]:

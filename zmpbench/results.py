@@ -56,6 +56,7 @@ COLUMNS.update(
         "extras": "string",
         "trajectory_file": "string",
         "zmpbench_version": "string",
+        "machine": "string",
         "run_key": "string",
     }
 )
