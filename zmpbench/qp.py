@@ -71,7 +71,8 @@ class QpBackend(abc.ABC):
     ) -> QpResult:
         """Solve with a new q and, when given, new bounds and values of A (same pattern).
 
-        lower, upper are None only when A has no rows.
+        lower None means every row is one-sided (-inf <= A x <= upper); upper is None only
+        when A has no rows.
         """
 
 
@@ -116,8 +117,11 @@ class OsqpBackend(QpBackend):
             res = self.solver.solve(raise_error=False)
             ok = res.info.status_val == self._solved
             return QpResult(res.x.copy() if ok else None, ok, res.info.status, int(res.info.iter))
-        if lower is not None:  # the extension takes OSQP's own infinity, as OSQP.update does
+        # the extension takes OSQP's own infinity, as OSQP.update does; with lower None
+        # the lower bounds set up (-inf) stay
+        if lower is not None:
             lower = np.maximum(lower, -self._infinity)
+        if upper is not None:
             upper = np.minimum(upper, self._infinity)
         ext.update_data_vec(q=q, l=lower, u=upper)
         if Ax is not None:
@@ -209,7 +213,9 @@ class QpsolversBackend(QpBackend):
             self.A = sp.csc_matrix((Ax, self.A.indices, self.A.indptr), shape=self.A.shape)
             self._split = None
         G = h = A_eq = b_eq = None
-        if lower is not None and self.A.shape[0]:
+        if upper is not None and self.A.shape[0]:
+            if lower is None:
+                lower = np.full(self.A.shape[0], -np.inf)
             eq = np.isfinite(lower) & (lower == upper)
             above, below = np.isfinite(upper) & ~eq, np.isfinite(lower) & ~eq
             G, A_eq = self._split_matrices(eq, above, below)

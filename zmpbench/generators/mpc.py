@@ -295,14 +295,16 @@ class LinearMpc(OnlineGenerator):
     def qp_vectors(
         self, window: np.ndarray, support: SupportWindow | None
     ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, np.ndarray | None]:
-        """(q, l, u, Ax or None) of this tick's QP (l, u None without constraint rows)."""
+        """(q, lower, upper, Ax or None) of this tick's QP.
+
+        lower is None when every row is one-sided (no terminal equality); both bounds are
+        None without constraint rows.
+        """
         idx = self.sample_index
         M = len(idx)
         p = self._p  # [x0 (6), z_ref (2M), u_prev (2), v_ref (2M)], preallocated
-        p[:6] = self.x.T.ravel()
-        z_ref = window[idx]
-        p[6 : 6 + M] = z_ref[:, 0]
-        p[6 + M : 6 + 2 * M] = z_ref[:, 1]
+        p[:6] = self.x.ravel(order="F")  # x axis, then y axis
+        p[6 : 6 + 2 * M] = window[idx].ravel(order="F")
         p[6 + 2 * M : 8 + 2 * M] = self.u_prev
         if self.q_vel > 0:
             v_ref = np.gradient(window, self.model.dt_s, axis=0)[idx]
@@ -315,15 +317,18 @@ class LinearMpc(OnlineGenerator):
         if self.constraints:
             H = support.H[idx]  # (M, E, 2)
             # unused rows read 0 z <= 1 - margin, still always true (margin_m < 0.5)
-            upper[:n_poly] = support.h[idx].ravel() - self.margin_m
-            if self._last_H is None or not np.array_equal(H, self._last_H):
+            upper[:n_poly] = support.h[idx].ravel()
+            if self.margin_m:
+                upper[:n_poly] -= self.margin_m
+            if self._last_H is None or not (H == self._last_H).all():
                 self._A_values[:n_poly] = H[:, :, 0].ravel()
                 self._A_values[n_poly : 2 * n_poly] = H[:, :, 1].ravel()
                 Ax = self._A_values[self._csc_order]
                 self._last_H = H
         if self.terminal == "capture":
             lower[n_poly:] = upper[n_poly:] = -(self.mats.dcm_x @ self.x)
-        return q, lower, upper, Ax
+            return q, lower, upper, Ax
+        return q, None, upper, Ax  # polygon rows only: one-sided
 
     def step(self, window: np.ndarray, support: SupportWindow | None = None):
         state = self.x
