@@ -23,3 +23,9 @@ def stepped():
 @pytest.fixture
 def rng():
     return np.random.default_rng(0)
+
+
+def pad_end(values: np.ndarray, preview: int) -> np.ndarray:
+    """values (n, ...) followed by ``preview`` copies of its last entry: the windows a
+    generator must see, written independently of the WindowSource under test."""
+    return np.concatenate([values, np.repeat(values[-1:], preview, axis=0)])

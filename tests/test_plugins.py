@@ -45,6 +45,23 @@ def template_installed():
         )
 
 
+def run_experiment(tmp_path: Path, name: str, text: str, *options: str, env=None):
+    """Write experiments/NAME.toml under tmp_path and run it with the CLI."""
+    experiments = tmp_path / "experiments"
+    experiments.mkdir(exist_ok=True)
+    (experiments / f"{name}.toml").write_text(text)
+    return zmpbench(
+        "run",
+        name,
+        "--experiments",
+        str(experiments),
+        "--out",
+        str(tmp_path / "reports"),
+        *options,
+        env=env,
+    )
+
+
 def test_installed_template_is_listed_generated_and_run(template_installed, tmp_path):
     listing = zmpbench("list")
     assert listing.returncode == 0 and "dcm-preview" in listing.stdout
@@ -61,19 +78,11 @@ def test_installed_template_is_listed_generated_and_run(template_installed, tmp_
     )
     assert generated.returncode == 0, generated.stderr
     assert len(pd.read_csv(out)) == 2521
-    experiments = tmp_path / "experiments"
-    experiments.mkdir()
-    (experiments / "plugin.toml").write_text(
-        'scenarios = ["straight", "turn:stepped"]\n[[runs]]\ngenerator = "dcm-preview"\n'
-        "grid = { preview_samples = [80, 320] }\n"
-    )
-    ran = zmpbench(
-        "run",
+    ran = run_experiment(
+        tmp_path,
         "plugin",
-        "--experiments",
-        str(experiments),
-        "--out",
-        str(tmp_path / "reports"),
+        'scenarios = ["straight", "turn:stepped"]\n[[runs]]\ngenerator = "dcm-preview"\n'
+        "grid = { preview_samples = [80, 320] }\n",
         "--jobs",
         "2",
     )
@@ -124,19 +133,11 @@ def test_broken_plugins_are_reported_not_fatal(tmp_path):
     assert listing.returncode == 0
     assert "broken-import" in listing.stdout and "libfoo.so" in listing.stdout
     assert "kajita-preview" in listing.stdout
-    experiments = tmp_path / "experiments"
-    experiments.mkdir()
-    (experiments / "mixed.toml").write_text(
-        'scenarios = ["straight"]\n[[runs]]\ngenerator = "raises-plugin"\n'
-        '[[runs]]\ngenerator = "kajita-preview"\n'
-    )
-    ran = zmpbench(
-        "run",
+    ran = run_experiment(
+        tmp_path,
         "mixed",
-        "--experiments",
-        str(experiments),
-        "--out",
-        str(tmp_path / "reports"),
+        'scenarios = ["straight"]\n[[runs]]\ngenerator = "raises-plugin"\n'
+        '[[runs]]\ngenerator = "kajita-preview"\n',
         env=env,
     )
     assert ran.returncode == 1  # some runs failed, documented

@@ -3,10 +3,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from tests.conftest import pad_end
 from zmpbench import make, run
 from zmpbench.errors import ShortStandingWarning
 from zmpbench.generators.pzcsa import design_pzcsa
-from zmpbench.scenarios import build_reference, get_scenario, pad_end, straight_steps
+from zmpbench.scenarios import build_reference, get_scenario, straight_steps
 
 
 def test_closed_loop_poles_and_zeros(model):

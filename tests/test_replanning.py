@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
+from tests.conftest import pad_end
 from tests.test_runner import Spy
 from zmpbench import OfflineGenerator, make, run
 from zmpbench.errors import ScenarioError
-from zmpbench.scenarios import get_scenario, pad_end
+from zmpbench.scenarios import get_scenario
 
 
 @pytest.mark.parametrize(

@@ -169,11 +169,6 @@ class SupportWindow(NamedTuple):
     h: np.ndarray
 
 
-def pad_end(values: np.ndarray, preview: int) -> np.ndarray:
-    """values (n, ...) followed by ``preview`` copies of its last entry."""
-    return np.concatenate([values, np.repeat(values[-1:], preview, axis=0)])
-
-
 class WindowSource:
     """What a generator may see at tick k: the samples k .. k + preview, copied.
 
