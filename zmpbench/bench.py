@@ -22,6 +22,7 @@ from zmpbench import __version__
 from zmpbench.errors import MissingDependency
 from zmpbench.generators.base import make
 from zmpbench.generators.exact import exact_com
+from zmpbench.machine import machine_id
 from zmpbench.metrics import trajectory_metrics
 from zmpbench.model import CartTable
 from zmpbench.results import append_rows, params_json, read_results, repair_results, run_key
@@ -55,22 +56,6 @@ def reference_and_exact(scenario: str, model: CartTable) -> tuple[Reference, np.
     reference = get_scenario(scenario, model.dt_s)
     states, _ = exact_com(model, reference.zmp)
     return reference, states
-
-
-@functools.cache
-def machine_id() -> str:
-    """Where results were measured: host name, CPU model and core count.
-
-    A results file resumes only rows measured on this machine; rows from another machine
-    (the committed reports, say) are measured again, and the newest row of a key is the
-    one reports use.
-    """
-    import os
-    import platform
-
-    from zmpbench.report import cpu_name
-
-    return f"{platform.node()} / {cpu_name()} / {os.cpu_count()} cores"
 
 
 def base_row(job: Job) -> dict[str, Any]:

@@ -52,11 +52,6 @@ class Generator(abc.ABC):
             if p.name != "self" and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)
         ]
 
-    @classmethod
-    def param_defaults(cls) -> dict[str, Any]:
-        sig = inspect.signature(cls.__init__)
-        return {n: sig.parameters[n].default for n in cls.param_names()}
-
     def get_params(self) -> dict[str, Any]:
         """The constructor parameters, as given (scikit-learn convention)."""
         return {name: getattr(self, name) for name in self.param_names()}

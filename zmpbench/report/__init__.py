@@ -20,6 +20,7 @@ from pathlib import Path
 import pandas as pd
 
 from zmpbench import __version__
+from zmpbench.machine import cpu_name
 
 BuilderFn = Callable[[pd.DataFrame, "SectionContext"], list]
 BUILDERS: dict[str, BuilderFn] = {}
@@ -114,16 +115,6 @@ def git_commit() -> str:
         return out.stdout.strip() or "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
-
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def package_versions() -> dict[str, str]:

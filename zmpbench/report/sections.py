@@ -492,15 +492,17 @@ def _mpc_constraint_prose(sweep: pd.DataFrame) -> list[Block]:
     return out
 
 
-def _failed_ticks(extras: object) -> int:
+def extra(extras: object, key: str, default: float) -> float:
+    """One value from a row's ``extras`` JSON, or ``default`` where it has none."""
     try:
-        return int(json.loads(extras).get("failed_ticks", 0))
+        return float(json.loads(extras).get(key, default))
     except (TypeError, ValueError, AttributeError):
-        return 0
+        return default
 
 
 def _backend_blocks(backends: pd.DataFrame, rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
-    backends = backends.assign(failed_ticks=backends["extras"].map(_failed_ticks))
+    failed = backends["extras"].map(lambda e: extra(e, "failed_ticks", 0.0)).astype(int)
+    backends = backends.assign(failed_ticks=failed)
     agg = backends.groupby("param_solver").agg(
         tick_median_us=("step_us_median", "median"),
         tick_p99_us=("step_us_p99", "median"),
@@ -744,18 +746,11 @@ def pareto_front(cost: np.ndarray, error: np.ndarray) -> list[int]:
 
 
 # -- external peers -----------------------------------------------------------------------
-def _solve_us(extras: object) -> float:
-    try:
-        return float(json.loads(extras).get("solve_us_median", np.nan))
-    except (TypeError, ValueError, AttributeError):
-        return float("nan")
-
-
 @builder("peers")
 def peers_section(rows: pd.DataFrame, ctx: SectionContext) -> list[Block]:
     ok = rows[rows["status"] == "ok"]
     # time per QP solve: the peers record theirs; mpc solves one QP at every tick
-    solve_us = ok["extras"].map(_solve_us)
+    solve_us = ok["extras"].map(lambda e: extra(e, "solve_us_median", np.nan))
     solve_us = solve_us.where(ok["generator"] != "mpc", ok["step_us_median"])
     ok = ok.assign(label=[label(r) for _, r in ok.iterrows()], solve_us=solve_us)
     out: list[Block] = []
