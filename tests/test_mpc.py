@@ -229,6 +229,29 @@ def test_infeasible_ticks_fall_back_and_are_counted(model):
     assert np.all(np.isfinite(traj.com))
 
 
+@pytest.mark.skipif("quadprog" not in available_solvers(), reason="needs quadprog (solvers)")
+def test_a_solver_that_did_not_converge_still_gives_the_exact_answer(model):
+    """Heavy jerk weight, reference outside the feet: many rows bind. OSQP stopped after
+    10 iterations never converges, yet the rows its iterate holds seed the checked
+    active-set search, whose accepted points satisfy the optimality conditions: the walk
+    equals the one quadprog (an active-set solver that converges) drives."""
+    from zmpbench.api import build_reference
+    from zmpbench.scenarios import straight_steps
+
+    ref = build_reference(straight_steps(4), name="four-steps")
+    ref = replace(ref, zmp=ref.zmp * [1.0, 1.8], x0=None)  # the sway 3 cm out of the feet
+    params = dict(r_jerk=1e-3, mpc_dt_s=0.1, horizon=16)
+    stopped = run(make("mpc", max_iter=10, **params), ref, model)
+    anchor = run(make("mpc", solver="quadprog", **params), ref, model)
+    assert stopped.extras["failed_ticks"] == anchor.extras["failed_ticks"] == 0
+    assert stopped.extras["rescued_ticks"] > 0
+    assert stopped.extras["solver_status"] == {
+        "maximum iterations reached": stopped.extras["rescued_ticks"]
+    }
+    scale = np.abs(anchor.com).max()
+    assert np.abs(stopped.com - anchor.com).max() < 1e-9 * max(scale, 1.0)
+
+
 def test_riccati_terminal_needs_the_jerk_cost():
     with pytest.raises(ParameterError, match="terminal='riccati' needs jerk_term='jerk'"):
         make("mpc", jerk_term="increment")
@@ -284,7 +307,14 @@ def test_osqp_agrees_with_quadprog_at_long_horizons(model, mpc_dt_s, horizon):
     """2.0 and 3.0 s horizons, every tick solved (no shortcut), support rows active:
     OSQP's checked answers drive the CoM within 0.1 mm of quadprog's, or are failed ticks."""
     ref = pushed_out()
-    params = dict(mpc_dt_s=mpc_dt_s, horizon=horizon, r_jerk=1e-6, terminal="none", shortcut=False)
+    params = dict(
+        mpc_dt_s=mpc_dt_s,
+        horizon=horizon,
+        r_jerk=1e-6,
+        terminal="none",
+        shortcut=False,
+        max_iter=4000,
+    )
     anchor = run(make("mpc", solver="quadprog", **params), ref, model)
     osqp_run = run(make("mpc", **params), ref, model)
     assert anchor.extras["failed_ticks"] == 0
@@ -304,7 +334,9 @@ def test_a_loose_solver_answer_is_a_failed_tick_not_a_wrong_one(model, monkeypat
 
     monkeypatch.setattr(mpc_module, "OSQP_SETTINGS", {**mpc_module.OSQP_SETTINGS, "eps_rel": 1e-5})
     ref = get_scenario("straight:ramped")
-    params = dict(mpc_dt_s=0.1, horizon=30, r_jerk=1e-6, terminal="none", shortcut=False)
+    params = dict(
+        mpc_dt_s=0.1, horizon=30, r_jerk=1e-6, terminal="none", shortcut=False, max_iter=4000
+    )
     traj = run(make("mpc", **params), ref, model)
     assert traj.extras["failed_ticks"] > 0
     assert traj.extras["solver_status"]["failed optimality check"] == traj.extras["failed_ticks"]

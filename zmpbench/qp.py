@@ -117,10 +117,15 @@ def check_solver(name: str, value: object) -> None:
 
 @dataclass
 class QpResult:
+    """A back end's answer: x where it reports success (ok), its status and iterations;
+    ``iterate``: its last iterate where it has one, also when it did not converge (an
+    iterate is only a guess of the active set, never an answer: zmpbench.qp_check)."""
+
     x: np.ndarray | None
     ok: bool
     status: str
     iterations: int = -1
+    iterate: np.ndarray | None = None
 
 
 class QpBackend(abc.ABC):
@@ -189,7 +194,8 @@ class OsqpBackend(QpBackend):
             self.solver.update(**{k: v for k, v in given if v is not None})
             res = self.solver.solve(raise_error=False)
             ok = res.info.status_val == self._solved
-            return QpResult(res.x.copy() if ok else None, ok, res.info.status, int(res.info.iter))
+            x = None if res.x is None else np.array(res.x, dtype=float)
+            return QpResult(x if ok else None, ok, res.info.status, int(res.info.iter), x)
         # the extension takes OSQP's own infinity, as OSQP.update does; with lower None
         # the lower bounds set up (-inf) stay
         if lower is not None:
@@ -202,7 +208,8 @@ class OsqpBackend(QpBackend):
         ext.solve()
         info = ext.info
         ok = info.status_val == self._solved
-        return QpResult(np.array(ext.solution.x) if ok else None, ok, info.status, int(info.iter))
+        x = np.array(ext.solution.x, dtype=float)
+        return QpResult(x if ok else None, ok, info.status, int(info.iter), x)
 
 
 class CasadiConicBackend(QpBackend):

@@ -73,6 +73,12 @@ OSQP_SETTINGS = {"rho": 0.03, "check_termination": 2}
 #: (primal, dual) tolerances of the optimality check: [m] of ZMP, and of the multipliers
 #: (cost per metre); far below the solvers' 1e-5 (docs/methods.md#kkt-check)
 KKT_TOL = (1e-9, 1e-9)
+#: how many rows may enter or leave an active set in the checked search that starts from
+#: the previous tick's set (before any solver is called) or from a non-converged solver
+#: iterate; each change costs one small dense solve (~20-60 us at 64 steps). With 2, heavy
+#: jerk weights (r_jerk = 1e-3 on straight:ramped) left 715 failed ticks in 150 s of OSQP
+#: at its iteration limit; with 40, none, in 25 s (docs/methods.md#kkt-check)
+ACTIVE_SET_CHANGES = 40
 
 
 class LinearMpc(OnlineGenerator):
@@ -101,11 +107,14 @@ class LinearMpc(OnlineGenerator):
     eps : solver tolerance, absolute (and relative where a solver has both, but OSQP's,
         whose relative tolerance is 0: see zmpbench.qp) (the variables are ZMPs in
         metres: 1e-5 is 10 um, against OSQP's default 1e-3) {> 0}.
-    max_iter : iteration limit of iterative solvers {integer > 0}.
-    shortcut : before calling the solver, try the previous tick's active set (the empty
-        set: the closed-form unconstrained solution) and take it when it satisfies the
-        QP's optimality conditions, which makes that tick's answer exact without a solve
-        {true, false}.
+    max_iter : iteration limit of iterative solvers (with ``shortcut`` a non-converged
+        iterate still seeds the checked active-set search, so a longer run buys little;
+        the back-end comparison of experiments/mpc sets 4000) {integer > 0}.
+    shortcut : before calling the solver, search from the previous tick's active set (the
+        empty set: the closed-form unconstrained solution), and after a solver that did
+        not converge from the active set of its last iterate, taking a point that
+        satisfies the QP's optimality conditions, which makes that tick's answer exact
+        (false: the back end alone answers every tick) {true, false}.
     check_tol_m : how far [m] a solver's answer may lie from the point that satisfies the
         optimality conditions on the active set the answer implies; farther is a failed
         tick. The checked point, exact to the check's 1e-9, is what the tick applies, so
@@ -129,7 +138,7 @@ class LinearMpc(OnlineGenerator):
         margin_m: float = 0.0,
         solver: str = "osqp",
         eps: float = 1e-5,
-        max_iter: int = 4000,
+        max_iter: int = 400,
         shortcut: bool = True,
         check_tol_m: float = 1e-3,
     ) -> None:
@@ -246,6 +255,7 @@ class LinearMpc(OnlineGenerator):
         self.failed_ticks = 0
         self.iterations: list[int] = []
         self.shortcut_ticks = 0
+        self.rescued_ticks = 0
         self._active = (np.zeros(0, int), np.zeros(0, bool))
         self._pending_Ax: np.ndarray | None = None
         self._A, self._B = self.model.A, self.model.B  # B (3, 1) broadcasts over the axes
@@ -364,7 +374,9 @@ class LinearMpc(OnlineGenerator):
             self._A_dense[self._coo_rows, self._coo_cols] = self._A_values
         A = self._A_dense
         if self.shortcut:
-            point = kkt_point(self._P_inv, q, A, lower, upper, *self._active, *KKT_TOL, 2)
+            point = kkt_point(
+                self._P_inv, q, A, lower, upper, *self._active, *KKT_TOL, ACTIVE_SET_CHANGES
+            )
             if point is not None:
                 self.shortcut_ticks += 1
                 self._active = (point.active, point.upper)
@@ -376,6 +388,17 @@ class LinearMpc(OnlineGenerator):
             self.iterations.append(result.iterations)
         if not result.ok:
             self._pending_Ax = self._A_dense_values()  # resend with the next solve
+            if self.shortcut and result.iterate is not None:
+                # an iterate is no answer, but its active set is a guess the checked
+                # search can start from: what it accepts is the exact minimiser
+                guess = active_rows(A, lower, upper, result.iterate, self.check_tol_m)
+                point = kkt_point(
+                    self._P_inv, q, A, lower, upper, *guess, *KKT_TOL, ACTIVE_SET_CHANGES
+                )
+                if point is not None:
+                    self.rescued_ticks += 1
+                    self._active = (point.active, point.upper)
+                    return point.x
             return None
         guess = active_rows(A, lower, upper, result.x, self.check_tol_m)
         point = kkt_point(self._P_inv, q, A, lower, upper, *guess, *KKT_TOL, 4)
@@ -410,6 +433,7 @@ class LinearMpc(OnlineGenerator):
             "solver": self.solver,
             "failed_ticks": getattr(self, "failed_ticks", 0),
             "shortcut_ticks": getattr(self, "shortcut_ticks", 0),
+            "rescued_ticks": getattr(self, "rescued_ticks", 0),
             "spectral_radius": getattr(self, "spectral_radius", float("nan")),
             "solver_status": dict(getattr(self, "status", {})),
         }
