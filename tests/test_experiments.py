@@ -62,6 +62,24 @@ GOOD = 'title = "t"\nscenarios = ["straight"]\n[[runs]]\ngenerator = "kajita-pre
             "must be one of",
         ),
         ('report = "overview"\n' + GOOD, "report", "must be a table"),
+        # the swing clearance of the whole-body evaluation: with a robot, at least 0
+        (GOOD + "swing_clearance_m = 0.02\n", "runs[0].swing_clearance_m", "needs robot"),
+        ("swing_clearance_m = 0.02\n" + GOOD, "swing_clearance_m", "needs robot"),
+        (
+            'robot = "talos"\n' + GOOD + "swing_clearance_m = -0.01\n",
+            "runs[0].swing_clearance_m",
+            "must be a finite number >= 0",
+        ),
+        (
+            'robot = "talos"\n' + GOOD + 'swing_clearance_m = "high"\n',
+            "runs[0].swing_clearance_m",
+            "must be a number",
+        ),
+        (
+            'robot = "talos"\nphysics = ["open"]\n' + GOOD + "swing_clearance_m = 0.02\n",
+            "runs[0].swing_clearance_m",
+            "not taken with physics",
+        ),
         # a preview beyond the scenario's last sample: refused before any run
         (
             GOOD + "params = { preview_samples = 1000000000 }\n",
@@ -217,3 +235,31 @@ def test_the_format_page_documents_every_key_and_builder():
         listed = re.findall(r"`(\w+)`(\*?)", row.group(1))
         assert {k for k, _ in listed} == set(section.keys), name
         assert {k for k, star in listed if star} == set(section.required), name
+
+
+def test_rows_at_two_swing_clearances_are_two_rows(tmp_path):
+    from zmpbench.bench import base_row
+    from zmpbench.robots.swing import CLEARANCE_M
+
+    path = tmp_path / "clear.toml"
+    runs = [
+        "",
+        f"swing_clearance_m = {CLEARANCE_M!r}\n",  # the default, written out
+        "swing_clearance_m = 0.0\n",
+        "swing_clearance_m = 0.1\n",
+    ]
+    path.write_text(
+        'title = "t"\nscenarios = ["straight"]\nrobot = "talos"\n'
+        + "".join(f'[[runs]]\ngenerator = "exact"\n{r}' for r in runs)
+    )
+    jobs = load_experiment(path).jobs
+    expected = pytest.approx([CLEARANCE_M, CLEARANCE_M, 0.0, 0.1], abs=1e-15)
+    assert [j.swing_clearance_m for j in jobs] == expected
+    keys = [j.key for j in jobs]
+    assert keys[0] == keys[1]  # the default written out is the default's row
+    assert len(set(keys)) == 3
+    rows = [base_row(j) for j in jobs]
+    assert [r["run_key"] for r in rows] == keys
+    assert [r["swing_clearance_m"] for r in rows] == expected
+    # the default clearance keeps the key rows had before the setting existed
+    assert "@swing_clearance_m" not in keys[0] and "@swing_clearance_m" in keys[2]

@@ -199,6 +199,30 @@ def test_a_job_with_a_robot_has_the_multibody_columns(talos, talos_model):
     assert plain.key != Job(**{**plain.__dict__, "robot": "talos"}).key
 
 
+def test_a_job_s_swing_clearance_reaches_the_swing_feet_and_its_row(monkeypatch, talos_model):
+    from zmpbench.robots import evaluate as evaluation
+
+    peaks = []
+
+    def recorded(*args):
+        motion = foot_motion(*args)
+        peaks.append(float(motion.pose[:, :, 2].max()))
+        return motion
+
+    monkeypatch.setattr(evaluation, "foot_motion", recorded)
+    rows = {}
+    for clearance_m in (0.0, 0.1):
+        job = Job("t", "straight-v1:ramped", "exact", {}, talos_model, robot="talos",
+                  swing_clearance_m=clearance_m)  # fmt: skip
+        rows[clearance_m] = row = evaluate(job)
+        assert row["status"] == "ok", row["error"]
+        assert row["swing_clearance_m"] == clearance_m
+        assert abs(peaks[-1] - clearance_m) <= 1e-3 * clearance_m  # the swing foot's peak
+    # the foot lifted or not: another whole-body motion, another multibody ZMP
+    low, high = rows[0.0]["zmp_multibody_rms_m"], rows[0.1]["zmp_multibody_rms_m"]
+    assert abs(high - low) > 1e-6 * high
+
+
 def test_a_design_model_sets_the_generator_up_and_the_true_one_measures_it(talos_model):
     low = CartTable(com_height_m=0.9 * talos_model.com_height_m)
     job = Job("t", "straight-v1:ramped", "exact", {}, talos_model, design_model=low)

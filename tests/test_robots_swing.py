@@ -54,3 +54,16 @@ def test_the_base_heading_is_halfway_between_the_feet_across_the_angle_wrap():
     wrapped.pose[:, 0, 3] = np.pi - 0.1
     wrapped.pose[:, 1, 3] = -np.pi + 0.1  # 0.2 rad apart across +-pi
     assert np.allclose(np.cos(wrapped.base_yaw), -1.0)
+
+
+@pytest.mark.parametrize("clearance_m", [0.0, 0.025, 0.1])
+def test_every_swing_peaks_at_the_clearance_it_is_given(clearance_m):
+    reference = get_scenario("straight")
+    dt = reference.dt_s
+    motion = foot_motion(reference.plan, dt, reference.n, clearance_m)
+    for sw in swings(reference.plan, dt):
+        height = motion.pose[sw.k0 : sw.k1 + 1, sw.foot, 2]
+        # the peak at s = 1/2 is sampled to O((T / span)^2) of the clearance
+        assert abs(height.max() - clearance_m) <= 1e-3 * clearance_m
+        assert height.min() >= 0.0
+    assert np.all(motion.pose[motion.stance][:, 2] == 0.0)  # a standing foot is on z = 0

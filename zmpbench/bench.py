@@ -39,6 +39,7 @@ from zmpbench.push import Push, push_row
 from zmpbench.reference import Reference
 from zmpbench.registry import make
 from zmpbench.results import params_json, run_key
+from zmpbench.robots.swing import CLEARANCE_M
 from zmpbench.runner import PARAMETER_ERROR, check_preview, run
 from zmpbench.scenarios import get_scenario, scenario_disturbances
 from zmpbench.trajectory import Trajectory, save_trajectory
@@ -62,6 +63,9 @@ class Job:
     #: the robot the pattern is also executed on (:mod:`zmpbench.robots`: the multibody
     #: columns), or None
     robot: str | None = None
+    #: the swing feet's clearance [m] of the whole-body evaluation on ``robot``
+    #: (:mod:`zmpbench.robots.swing`); in the key where it is not the default
+    swing_clearance_m: float = CLEARANCE_M
     #: the model the generator is set up with where it differs from ``model``, the model
     #: it is measured on (model-error experiments), else None
     design_model: CartTable | None = None
@@ -81,12 +85,15 @@ class Job:
 
     @property
     def key(self) -> str:
-        """The run key; a robot, a design model, a closed loop, a stabilizer gain other
-        than the default and a push enter its parameters slot as reserved '@' entries, so rows that
-        differ only by them never share a key (an open-loop key is as before)."""
+        """The run key; a robot, a swing clearance other than the default, a design model, a
+        closed loop, a stabilizer gain other than the default and a push enter its parameters
+        slot as reserved '@' entries, so rows that differ only by them never share a key (an
+        open-loop key is as before)."""
         params = dict(self.params)
         if self.robot is not None:
             params["@robot"] = self.robot
+            if self.swing_clearance_m != CLEARANCE_M:
+                params["@swing_clearance_m"] = self.swing_clearance_m
         if self.design_model is not None:
             params["@design_com_height_m"] = self.design_model.com_height_m
         if self.loop != "open":
@@ -123,6 +130,7 @@ def base_row(job: Job) -> dict[str, Any]:
         "com_height_m": job.model.com_height_m,
         "design_com_height_m": (job.design_model or job.model).com_height_m,
         "robot": job.robot,
+        "swing_clearance_m": job.swing_clearance_m if job.robot is not None else None,
         "loop": job.loop,
         "zmpbench_version": __version__,
         "machine": machine.id,
@@ -224,7 +232,9 @@ def evaluate(job: Job) -> dict[str, Any]:
         elif job.robot is not None and row["status"] == "ok":  # the multibody columns
             from zmpbench.robots.evaluate import multibody_row
 
-            series = multibody_row(traj, reference, job.model, job.robot, row)
+            series = multibody_row(
+                traj, reference, job.model, job.robot, row, job.swing_clearance_m
+            )
         if job.trajectory_dir is not None:
             row["trajectory_file"] = save_run_trajectory(traj, reference, job, series)
     return row

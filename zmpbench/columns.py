@@ -28,6 +28,9 @@ COLUMNS: dict[str, str] = {
     "com_max_m": "float64",
     "support_violation_max_m": "float64",
     "robot": "string",
+    # with a robot: the swing feet's peak height above the ground [m] in its whole-body
+    # evaluation (zmpbench.robots.swing; default 0.05), a setting of the run
+    "swing_clearance_m": "float64",
     "design_com_height_m": "float64",
     "zmp_multibody_rms_m": "float64",
     "zmp_multibody_max_m": "float64",
@@ -127,6 +130,7 @@ SETTING_COLUMNS = (
     "dt_s",
     "com_height_m",
     "design_com_height_m",
+    "swing_clearance_m",
     "repeats",
     "slots",
     "push_step",

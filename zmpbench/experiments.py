@@ -20,6 +20,8 @@ and the ``[report]`` table. An experiment file, in short::
                                    # (zmpbench.robots): the multibody columns; [model]
                                    # com_height_m is then the robot's CoM height (its rows
                                    # are skipped without the robots extra)
+    swing_clearance_m = 0.05       # with robot: the swing feet's peak height [m] of its
+                                   # whole-body evaluation (default 0.05; per [[runs]] too)
     physics = ["open", "admittance"]   # with robot: also execute it in MuJoCo in each of
                                    # these modes (zmpbench.robots.physics): the physics
                                    # columns (skipped without the physics extra, or where
@@ -51,6 +53,7 @@ and the ``[report]`` table. An experiment file, in short::
     grid = { preview_samples = [40, 80, 160] }   # cartesian product
     scenarios = ["straight"]       # optional: overrides the file's scenarios
     robot = "g1"                   # optional: overrides the file's robot (and its height)
+    swing_clearance_m = 0.0        # optional: overrides the file's swing clearance [m]
 
     [quick]                        # what --quick runs instead (smoke test)
     scenarios = ["straight:ramped"]
@@ -86,7 +89,13 @@ from zmpbench.model import CartTable
 from zmpbench.planfiles import plan_file_of
 from zmpbench.push import push_loop, push_settings
 from zmpbench.report.spec import ReportSpec, parse_report
-from zmpbench.robots.options import physics_key, robot_key
+from zmpbench.robots.options import (
+    clearance_key,
+    clearance_with_physics,
+    physics_key,
+    robot_key,
+)
+from zmpbench.robots.swing import CLEARANCE_M
 from zmpbench.runner import preview_beyond
 
 _TOP_KEYS = {
@@ -95,6 +104,7 @@ _TOP_KEYS = {
     "fresh_process",
     "repeats",
     "robot",
+    "swing_clearance_m",
     "physics",
     "design_model",
     "description",
@@ -110,7 +120,17 @@ _TOP_KEYS = {
     "k_xi",
     "push",
 }
-_RUN_KEYS = {"generator", "params", "grid", "scenarios", "exclude", "loop", "robot", "physics"}
+_RUN_KEYS = {
+    "generator",
+    "params",
+    "grid",
+    "scenarios",
+    "exclude",
+    "loop",
+    "robot",
+    "swing_clearance_m",
+    "physics",
+}
 _QUICK_KEYS = {"scenarios", "max_grid_points", "generators"}
 
 
@@ -222,6 +242,8 @@ def load_experiment(
     base_model = model
     robot, model, robot_skipped = robot_key(data, model_params, model, fail)
     modes = physics_key(data, robot, fail)
+    clearance = clearance_key(data, robot, CLEARANCE_M, fail)
+    clearance_with_physics(clearance, modes, fail)
     designs = design_models_key(data, model, fail)
     quick_cfg = typed(data, "quick", dict, {}, fail)
     for key in quick_cfg:
@@ -291,6 +313,10 @@ def load_experiment(
             run_robot, run_model, skipped = robot_key(spec, model_params, base_model, fail_run)
             experiment.skipped += skipped
         run_modes = physics_key(spec, run_robot, fail_run) if "physics" in spec else modes
+        run_clearance = clearance_key(spec, run_robot, clearance, fail_run)
+        clearance_with_physics(
+            run_clearance, run_modes, fail_run if "swing_clearance_m" in spec else fail
+        )
         grid = typed(spec, "grid", dict, {}, fail_run)
         scenarios = default_scenarios
         if "scenarios" in spec and quick_scenarios is None:
@@ -374,6 +400,7 @@ def load_experiment(
                             repeats=repeats,
                             plan_file=plan_file_of(sc),
                             robot=run_robot,
+                            swing_clearance_m=run_clearance,
                             design_model=design,
                             loop=mode,
                             k_xi=float(k_xi),

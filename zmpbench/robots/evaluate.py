@@ -142,14 +142,19 @@ def gap_parts(gap: np.ndarray, legs: np.ndarray | None) -> dict[str, float]:
 
 
 def multibody_row(
-    traj: Trajectory, reference: Reference, model: CartTable, robot: str, row: dict
+    traj: Trajectory,
+    reference: Reference,
+    model: CartTable,
+    robot: str,
+    row: dict,
+    clearance_m: float = CLEARANCE_M,
 ) -> dict[str, np.ndarray]:
     """Add the multibody columns of a benchmark row (``zmpbench.bench.evaluate``) to ``row``
-    in place, its extras merged with the row's (a failed whole-body evaluation fails the
-    row); return the series to save with the run's trajectory: ``zmp_multibody`` (n, 2)
-    [m], NaN at the first and last sample."""
+    in place, the swing feet at ``clearance_m`` [m], its extras merged with the row's (a
+    failed whole-body evaluation fails the row); return the series to save with the run's
+    trajectory: ``zmp_multibody`` (n, 2) [m], NaN at the first and last sample."""
     try:
-        body = whole_body(traj.com[:, 0, :], reference.plan, model, robot)
+        body = whole_body(traj.com[:, 0, :], reference.plan, model, robot, clearance_m)
         metrics, extras = multibody_metrics(body, traj, reference, model)
     except Exception as exc:
         row.update(status="failed", error=f"multibody: {type(exc).__name__}: {exc}")

@@ -1,12 +1,15 @@
 """The robot keys of an experiment file (:mod:`zmpbench.experiments`): ``robot`` (at the
-top or in a ``[[runs]]`` table) and ``physics``, checked when the file is loaded."""
+top or in a ``[[runs]]`` table), ``swing_clearance_m`` and ``physics``, checked when the
+file is loaded."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from typing import Any
 
 from zmpbench.model import CartTable
+from zmpbench.robots.swing import CLEARANCE_M
 
 
 def _typed(data: dict, key: str, kind: type, fail) -> Any:
@@ -51,3 +54,32 @@ def physics_key(data: dict, robot: str | None, fail) -> list[str | None]:
         if mode not in MODES:
             raise fail("physics", f"unknown mode {mode!r}; known: {', '.join(MODES)}")
     return list(modes)
+
+
+def clearance_key(data: dict, robot: str | None, default: float, fail) -> float:
+    """The ``swing_clearance_m`` key: the swing feet's peak height [m] of the whole-body
+    evaluation (``default`` where the table does not set it), a finite number >= 0 that
+    needs a robot."""
+    if "swing_clearance_m" not in data:
+        return default
+    value = data["swing_clearance_m"]
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise fail(
+            "swing_clearance_m", f"must be a number [m], got {type(value).__name__} {value!r}"
+        )
+    if robot is None:
+        raise fail("swing_clearance_m", "needs robot = NAME (the robot whose swing feet it sets)")
+    if not math.isfinite(value) or value < 0:
+        raise fail("swing_clearance_m", f"must be a finite number >= 0 [m], got {value!r}")
+    return float(value)
+
+
+def clearance_with_physics(clearance_m: float, modes: list[str | None], fail) -> None:
+    """Refuse a swing clearance other than the default with a physics stage: the MuJoCo
+    execution replays the whole-body motion of the default swing profile."""
+    if clearance_m != CLEARANCE_M and modes != [None]:
+        raise fail(
+            "swing_clearance_m",
+            f"is not taken with physics (its MuJoCo execution uses the default "
+            f"{CLEARANCE_M:g} m clearance): set it in a run without physics",
+        )
