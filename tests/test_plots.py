@@ -128,13 +128,15 @@ FIGURES = {
     "gap_sweep": lambda p: plots.gap_sweep(
         pd.DataFrame(
             {
-                "stride [m]": [0.15, 0.3, 0.3],
-                "single support [s]": [0.7, 0.7, 1.4],
-                "gap max [mm]": [35.0, 69.0, 26.0],
-                "multibody ZMP max [mm]": [35.0, 69.0, 26.0],
+                "stride [m]": [0.15, 0.3, 0.3, 0.3, 0.3],
+                "single support [s]": [0.7, 0.7, 1.4, 0.7, 0.7],
+                "clearance [m]": [0.05, 0.05, 0.05, 0.0, 0.1],
+                "gap max [mm]": [35.0, 69.0, 26.0, 66.0, 72.0],
+                "multibody ZMP max [mm]": [35.0, 69.0, 26.0, 66.0, 72.0],
             }
         ),
         p,
+        {"stride [m]": 0.3, "single support [s]": 0.7, "clearance [m]": 0.05},
     ),  # fmt: skip
 }
 

@@ -122,3 +122,49 @@ def test_the_gap_divides_between_the_legs_and_the_upper_body():
     half = gap_parts(gap, gap / 2)  # the parts add up to the gap
     assert abs(half["gap_upper_body_share"] - 0.5) < 1e-12
     assert abs(none["gap_at_worst_m"] - np.linalg.norm(gap, axis=1).max()) < 1e-15
+
+
+def _sweep_rows(clearance_gaps: dict[float, float]):
+    """Cart-table patterns on straight, exact also on a plan of half the stride and at
+    the swing clearances of ``clearance_gaps`` (clearance [m] -> gap [m])."""
+    from pathlib import Path
+
+    from zmpbench.scenarios import parse_scenario
+
+    root = Path(__file__).resolve().parent.parent / "experiments"
+    half = str(parse_scenario("file:plans/gap-stride-0.15.toml", relative_to=root))
+    runs = walk({"exact": (0.001, 0.069), "a": (0.002, 0.07), "b": (0.003, 0.071)})
+    runs[0]["zmp_model_gap_max_m"] = 0.069
+    runs += walk({"exact": (0.001, 0.035)}, half)
+    runs[-1]["zmp_model_gap_max_m"] = 0.035
+    for clearance_m, gap in clearance_gaps.items():
+        runs += walk({"exact": (0.001, gap)})
+        runs[-1].update(zmp_model_gap_max_m=gap, swing_clearance_m=clearance_m)
+    return rows_of(*runs)
+
+
+def test_the_gap_is_stated_against_the_clearance_from_the_rows(tmp_path):
+    ctx = SectionContext("multibody", "t", "", tmp_path)
+    blocks = multibody.build(_sweep_rows({0.0: 0.066, 0.1: 0.072}), ctx, SPEC)
+    text = _text(blocks)
+    assert "swing clearance 0 / 0.05 / 0.1 m: 66 / 69 / 72 mm" in text
+    assert "stride 0.15 / 0.3 m: 35 / 69 mm" in text
+    # 6 mm over the clearances against 34 mm over the strides: below a quarter of it
+    assert "moves the gap by 6 mm" in text and "The clearance barely matters" in text
+    assert ctx.figure_path("gap-sweep.png").exists()
+    sweep = next(b.frame for b in blocks if isinstance(b, Table) and "clearance" in b.title)
+    assert sorted(sweep["clearance [m]"]) == pytest.approx([0.0, 0.05, 0.05, 0.1])
+    # the clearance rows are the sweep's only: exact's worst case is its default run's
+    worst = next(b.frame for b in blocks if isinstance(b, Table) and "Worst case" in b.title)
+    exact = worst.set_index("generator").loc["exact", "multibody ZMP max [mm]"]
+    assert exact == pytest.approx(69.0)
+    # a clearance that moves the gap as much as the stride does is said to matter
+    text = _text(multibody.build(_sweep_rows({0.0: 0.03, 0.1: 0.11}), ctx, SPEC))
+    assert "moves the gap by 80 mm" in text and "matters as much as" in text
+
+
+def test_the_findings_take_the_multibody_error_at_the_default_clearance_only():
+    from zmpbench.report.criteria import multibody_values
+
+    values = multibody_values(_sweep_rows({0.0: 0.066, 0.1: 0.09}))["value"]
+    assert values["exact"] == pytest.approx(0.069)  # not 0.09 (another clearance)

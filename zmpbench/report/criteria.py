@@ -16,7 +16,9 @@ from zmpbench.report.tables import (
     convention_of,
     fmt_length,
     offline,
+    swing_clearance_of,
 )
+from zmpbench.robots.swing import CLEARANCE_M
 from zmpbench.scenarios import parse_scenario
 
 #: the CoM error [m] the preview criterion asks the least preview for
@@ -132,9 +134,12 @@ def replan_values(rows: pd.DataFrame) -> pd.DataFrame:
 
 
 def multibody_values(rows: pd.DataFrame) -> pd.DataFrame:
-    """Per generator at its default parameters: the worst multibody ZMP error over the
-    ramped scenarios."""
-    return _worst("zmp_multibody_max_m", "ramped")(rows[rows["params"] == "{}"])
+    """Per generator at its default parameters and swing clearance: the worst multibody
+    ZMP error over the named ramped scenarios (the gap sweep's plan files and clearances,
+    run for one generator only, left out so every generator is taken on the same walks)."""
+    same = (rows["params"] == "{}") & ~rows["scenario"].str.startswith("file:")
+    same &= np.isclose(swing_clearance_of(rows), CLEARANCE_M)
+    return _worst("zmp_multibody_max_m", "ramped")(rows[same])
 
 
 def model_error_values(rows: pd.DataFrame) -> pd.DataFrame:

@@ -267,26 +267,46 @@ def tick_spread(ticks: pd.DataFrame, path: Path, title: str) -> None:
     drawing.save(fig, path)
 
 
-def gap_sweep(table: pd.DataFrame, path: Path) -> None:
-    """The gap between the multibody and the cart-table ZMP [mm] against stride [m] and
-    against single-support time [s], each panel at the other's most common value.
+def gap_sweep(table: pd.DataFrame, path: Path, default: dict[str, float] | None = None) -> None:
+    """The gap between the multibody and the cart-table ZMP [mm] against each swept
+    setting of the walk (stride [m], single-support time [s], swing clearance [m]: one
+    panel each, the others held at ``default``, the most common values where not given),
+    on a shared scale so the panels compare, the default point marked in every panel.
 
-    table : columns ``stride [m]``, ``single support [s]``, ``gap max [mm]`` and
-        ``multibody ZMP max [mm]``.
+    table : columns ``gap max [mm]`` and those of the swept settings present
+        (``stride [m]``, ``single support [s]``, ``clearance [m]``).
     """
-    keys = ("stride [m]", "single support [s]")
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6), squeeze=False)
+    keys = [k for k in ("stride [m]", "single support [s]", "clearance [m]") if k in table]
+    default = default or {k: float(table[k].mode().iloc[0]) for k in keys}
+    fig, axes = plt.subplots(
+        1, len(keys), figsize=(4.2 * len(keys), 3.8), squeeze=False, sharey=True
+    )
     for ax, key in zip(axes[0], keys, strict=True):
-        other = keys[1 - keys.index(key)]
-        held = table[other].mode().iloc[0]
-        line = table[np.isclose(table[other], held)].sort_values(key)
-        for column, style in (("gap max [mm]", "o-"), ("multibody ZMP max [mm]", "s--")):
-            ax.plot(line[key], line[column], style, label=f"{column.split(' [')[0]}")
+        held = np.ones(len(table), dtype=bool)
+        for other in keys:
+            if other != key:
+                held &= np.isclose(table[other], default[other])
+        line = table[held].sort_values(key)
+        at = line[np.isclose(line[key], default[key])]
+        gap = line["gap max [mm]"]
+        ax.plot(line[key], gap, "o-", color="C0", label="gap, max over the walk")
+        ax.plot(at[key], at["gap max [mm]"], "*", color="C1", ms=16, mec="k", zorder=3,
+                label="default point (every panel)")  # fmt: skip
+        for x, y in zip(line[key], gap, strict=True):
+            ax.annotate(f"{y:.0f}", (x, y), textcoords="offset points", xytext=(0, 8),
+                        ha="center", fontsize=8)  # fmt: skip
         ax.set_xlabel(key)
-        ax.set_ylabel("[mm]")
-        ax.set_title(f"{other.split(' [')[0]} held at {held:g}", fontsize=9)
-        ax.set_ylim(bottom=0)
+        ax.margins(x=0.12)
+        fixed = ", ".join(
+            f"{o.split(' [')[0]} {default[o]:g} {o.split('[')[1].rstrip(']')}"
+            for o in keys
+            if o != key
+        )
+        ax.set_title(f"held: {fixed}", fontsize=9)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle("Whole-body gap against the walk (exact pattern, straight ramped walks)")
+        ax.legend(fontsize=8, loc="lower right")
+    axes[0][0].set_ylabel("multibody - cart-table ZMP [mm]")
+    axes[0][0].set_ylim(0, 1.2 * float(table["gap max [mm]"].max()))
+    fig.suptitle("Whole-body gap against the walk and the swing clearance (exact pattern, "
+                 "straight ramped walks)")  # fmt: skip
     drawing.save(fig, path)

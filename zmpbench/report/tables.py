@@ -26,6 +26,7 @@ import pandas as pd
 from zmpbench.errors import ZmpBenchError
 from zmpbench.report.construction import common_label, kind_of, marked, zero_flags
 from zmpbench.results import DIVERGED_M  # noqa: F401 (the sections import it from here)
+from zmpbench.robots.swing import CLEARANCE_M
 from zmpbench.scenarios import get_scenario, parse_scenario
 
 MM = 1e3
@@ -193,6 +194,15 @@ def scenario_floor_m(scenario: str, dt_s: float) -> float:
     except ZmpBenchError:
         return float("nan")
     return float(jerk_floor(reference.zmp).max())
+
+
+def swing_clearance_of(rows: pd.DataFrame) -> pd.Series:
+    """Each row's swing clearance of the whole-body evaluation [m]: its
+    ``swing_clearance_m``, the default where the row has none (rows written before the
+    column, or without a robot)."""
+    if "swing_clearance_m" not in rows:
+        return pd.Series(CLEARANCE_M, index=rows.index, dtype=float)
+    return rows["swing_clearance_m"].astype(float).fillna(CLEARANCE_M)
 
 
 # -- scenario ids -------------------------------------------------------------------------

@@ -12,7 +12,8 @@ multibody error minus that of the baseline pattern, set against its cart-table e
 minus the baseline's (Kendall's tau per scenario over the patterns whose multibody excess
 is resolved, beyond :data:`RESOLVED_FRACTION` of the baseline's multibody error). Then
 the gap against the walk (the baseline's runs on plan files: stride and single-support
-time, read from the plans), the two-stage gain, its gain when designed at another swing
+time, read from the plans) and against the swing clearance (its runs at other
+clearances), the two-stage gain, its gain when designed at another swing
 clearance than it is executed with, and on stepped walks the baseline's multibody error
 beside the correction's. Every number is computed from the rows.
 See ``docs/methods.md#whole-body-validation``.
@@ -44,6 +45,7 @@ from zmpbench.report.tables import (
     fmt_mm,
     ok_rows,
     stem_of,
+    swing_clearance_of,
 )
 from zmpbench.robots.swing import CLEARANCE_M
 from zmpbench.trajectory import load_trajectory
@@ -79,9 +81,11 @@ def build(rows: pd.DataFrame, ctx: SectionContext, spec: ReportSpec) -> list[Blo
         reasons = sorted(set(rows["error"].dropna()) - {""})
         why = f" ({reasons[0]})" if reasons else ""
         return [Text(f"No whole-body run completed here{why}.")]
-    plans = ok["scenario"].str.startswith("file:")
+    # the gap sweep: plan files and swing clearances other than the default, apart
+    swept = ok["scenario"].str.startswith("file:")
+    swept |= ~np.isclose(swing_clearance_of(ok), CLEARANCE_M)
     default = ok["params"].isin(["{}", None]) | (ok["generator"] != spec.compensated)
-    main, sweep = ok[~plans & default], ok[plans]
+    main, sweep = ok[~swept & default], ok[swept]
     baseline = spec.baseline
     out: list[Block] = [Text(_overview(ok, baseline))]
     for convention in CONVENTIONS:
@@ -110,10 +114,11 @@ def build(rows: pd.DataFrame, ctx: SectionContext, spec: ReportSpec) -> list[Blo
         out.append(Text(_ranking(sel, spec, convention)))
     if baseline is not None:
         out += corrections.gap_sweep(
-            pd.concat([main[main["generator"] == baseline], sweep]), ctx, baseline
+            pd.concat([main, sweep]).query("generator == @baseline"), ctx, baseline
         )
     out += corrections.two_stage(main, spec)
-    out += corrections.design_mismatch(ok[ok["generator"] == spec.compensated], spec)
+    at_default = np.isclose(swing_clearance_of(ok), CLEARANCE_M)  # executed at the default
+    out += corrections.design_mismatch(ok[(ok["generator"] == spec.compensated) & at_default], spec)
     out += corrections.stepped(main, spec)
     out += _figures(main, ctx, spec)
     return out
@@ -126,6 +131,8 @@ def _overview(ok: pd.DataFrame, baseline: str | None) -> str:
     per_tick_us = (ok["wholebody_ms"] / ticks * 1e3).median()
     longest = ok.loc[ticks.idxmax()]
     largest = ok.loc[ok["zmp_model_gap_max_m"].idxmax()]
+    other = ~np.isclose(swing_clearance_of(ok), CLEARANCE_M)
+    varied = " (other clearances in the sweep of the gap below)" if other.any() else ""
     return (
         f"{len(ok)} patterns executed by `{robot}` at the cart-table CoM height "
         f"{height:.4f} m (its nominal posture's). Conditions: the inverse kinematics holds "
@@ -133,7 +140,7 @@ def _overview(ok: pd.DataFrame, baseline: str | None) -> str:
         "term of the multibody ZMP is zero and the gap is the horizontal momentum the "
         "cart-table leaves out; the torso, arms and head are held at their nominal "
         "angles (no arm swing), the base upright; the swing feet follow a fixed profile "
-        f"of {CLEARANCE_M * 100:g} cm clearance. The whole-body evaluation (swing feet, "
+        f"of {CLEARANCE_M * 100:g} cm clearance{varied}. The whole-body evaluation (swing feet, "
         f"inverse kinematics, multibody ZMP) takes {per_tick_us:.0f} us per tick (median), "
         f"{longest['wholebody_ms'] / 1e3:.2f} s for the longest walk "
         f"({int(longest['n_samples'])} ticks); the largest IK residual of any run is "
@@ -149,6 +156,7 @@ def _upper_body(ok: pd.DataFrame, baseline: str | None) -> str:
     """What part of the gap the upper body makes (the extras ``gap_upper_body_*`` of the
     baseline's runs on the named ramped walks), "" where the rows do not have them."""
     sel = ok[(ok["generator"] == baseline) & ~ok["scenario"].str.startswith("file:")]
+    sel = sel[np.isclose(swing_clearance_of(sel), CLEARANCE_M)]
     sel = sel[sel["scenario"].map(convention_of) == "ramped"]
     at = extras_column(sel, "gap_upper_body_at_worst_m", np.nan)
     size = extras_column(sel, "gap_at_worst_m", np.nan)

@@ -1,8 +1,9 @@
 """Parts of the whole-body section (:mod:`zmpbench.report.sections.multibody`): the
 model gap against the walk (the baseline's runs on plan files: stride and single-support
-time, read from the plans), the two-stage correction's gain, its gain when designed at
-another swing clearance than it is executed with, and on stepped walks the baseline's
-multibody error beside the correction's. Every number is computed from the rows."""
+time, read from the plans) and against the swing clearance of the whole-body evaluation,
+the two-stage correction's gain, its gain when designed at another swing clearance than
+it is executed with, and on stepped walks the baseline's multibody error beside the
+correction's. Every number is computed from the rows."""
 
 from __future__ import annotations
 
@@ -22,51 +23,120 @@ from zmpbench.report.tables import (
     convention_of,
     fmt_mm,
     scenario_floor_m,
+    swing_clearance_of,
 )
 from zmpbench.robots.swing import CLEARANCE_M
 from zmpbench.scenarios import get_scenario
 
+#: the walk's settings the gap is swept against: table column -> (name in prose, unit)
+SWEPT = {
+    "stride [m]": ("stride", "m"),
+    "single support [s]": ("single support", "s"),
+    "clearance [m]": ("swing clearance", "m"),
+}
+#: a setting whose sweep moves the gap by less than this fraction of what the least of
+#: the others' moves it "barely matters" next to them
+BARELY = 0.25
+
 
 def gap_sweep(rows: pd.DataFrame, ctx: SectionContext, baseline: str) -> list[Block]:
     """The baseline pattern's gap against the walk's stride and single-support time (read
-    from the plans of straight walks), a table and a figure."""
+    from the plans of straight walks) and against the swing clearance of the whole-body
+    evaluation, each swept with the other two at the default point; a table, a sentence
+    and a figure."""
     lines = []
-    for _, row in rows[rows["scenario"].map(convention_of) == "ramped"].iterrows():
+    clearance = swing_clearance_of(rows)
+    for i, row in rows[rows["scenario"].map(convention_of) == "ramped"].iterrows():
         walk = walk_of(row["scenario"])
         if walk is None:
             continue
         lines.append({"scenario": base_name(row["scenario"]), **walk,
+                      "clearance [m]": clearance.loc[i],
                       "gap max [mm]": row["zmp_model_gap_max_m"] * MM,
                       "multibody ZMP max [mm]": row["zmp_multibody_max_m"] * MM})  # fmt: skip
     table = pd.DataFrame(lines)
-    if len(table) < 2 or table[["stride [m]", "single support [s]"]].nunique().max() < 2:
+    if len(table) < 2 or table[list(SWEPT)].nunique().max() < 2:
         return []
-    table = table.sort_values(["single support [s]", "stride [m]"]).reset_index(drop=True)
-    parts = []
-    for key, unit in (("stride [m]", "m"), ("single support [s]", "s")):
-        other = "single support [s]" if key == "stride [m]" else "stride [m]"
-        line = table[np.isclose(table[other], table[other].mode().iloc[0])].sort_values(key)
-        if len(line) > 1:
-            values = " / ".join(f"{v:g}" for v in line[key])
-            gaps = " / ".join(f"{v:.3g}" for v in line["gap max [mm]"])
-            parts.append(f"{key.split(' [')[0]} {values} {unit}: {gaps} mm")
+    table = table.sort_values(["single support [s]", "stride [m]", "clearance [m]"])
+    table = table.reset_index(drop=True)
+    default = default_point(table)
+    parts, moves = [], {}
+    for key, (name, unit) in SWEPT.items():
+        line = sweep_line(table, key, default)
+        if len(line) < 2:
+            continue
+        values = " / ".join(f"{v:g}" for v in line[key])
+        gaps = " / ".join(f"{v:.3g}" for v in line["gap max [mm]"])
+        parts.append(f"{name} {values} {unit}: {gaps} mm")
+        moves[key] = float(np.ptp(line["gap max [mm]"]))
     filename = "gap-sweep.png"
-    plots.gap_sweep(table, ctx.figure_path(filename))
+    plots.gap_sweep(table, ctx.figure_path(filename), default)
+    held = ", ".join(f"{SWEPT[k][0]} {v:g} {SWEPT[k][1]}" for k, v in default.items())
     return [
         Table(
-            f"The gap against the walk: `{baseline}` on straight ramped walks (the "
-            f"{CLEARANCE_M * 100:g} cm swing clearance fixed).",
+            f"The gap against the walk and the swing clearance: `{baseline}` on straight "
+            f"ramped walks (each swept with the others at the default point: {held}).",
             table,
         ),
-        Text(
-            "The gap grows with the swing foot's acceleration, not with the walk's length: "
-            + "; ".join(parts)
-            + ". The swing clearance is not swept here: the whole-body evaluation uses one "
-            "profile."
-        ),
-        ctx.figure(filename, "Gap between the multibody and the cart-table ZMP of `exact` "
-                   "against stride and single-support time (straight ramped walks)."),
+        Text(_gap_sentence(parts, moves, table, default)),
+        ctx.figure(filename, "Gap between the multibody and the cart-table ZMP of "
+                   f"`{baseline}` against stride, single-support time and swing clearance "
+                   "(straight ramped walks; the default point marked)."),
     ]  # fmt: skip
+
+
+def default_point(table: pd.DataFrame) -> dict[str, float]:
+    """The point every sweep passes through: the most common stride and single-support
+    time of the walks, and the default swing clearance."""
+    point = {key: float(table[key].mode().iloc[0]) for key in SWEPT}
+    point["clearance [m]"] = CLEARANCE_M
+    return point
+
+
+def sweep_line(table: pd.DataFrame, key: str, default: dict[str, float]) -> pd.DataFrame:
+    """The rows of ``table`` where every swept setting but ``key`` is at ``default``,
+    sorted by ``key``."""
+    held = np.ones(len(table), dtype=bool)
+    for other, value in default.items():
+        if other != key:
+            held &= np.isclose(table[other], value)
+    return table[held].sort_values(key)
+
+
+def _gap_sentence(
+    parts: list[str], moves: dict[str, float], table: pd.DataFrame, default: dict[str, float]
+) -> str:
+    """How the gap varies with each swept setting, and whether the clearance matters next
+    to the walk's stride and timing (:data:`BARELY`), from the numbers of ``table``."""
+    text = "The gap against each setting, the others at the default point: " + "; ".join(parts)
+    key = "clearance [m]"
+    walk = {k: v for k, v in moves.items() if k != key}
+    if key not in moves or not walk:
+        return text + "."
+    line = sweep_line(table, key, default)
+    at = line[np.isclose(line[key], CLEARANCE_M)]["gap max [mm]"]
+    share = f" ({moves[key] / at.iloc[0]:.0%} of its {at.iloc[0]:.3g} mm at the default)"
+    others = " and ".join(f"{moves[k]:.3g} mm over the {SWEPT[k][0]} swept" for k in walk)
+    ways = []
+    for k in walk:
+        ends = sweep_line(table, k, default)["gap max [mm]"]
+        ways.append(f"{'grows' if ends.iloc[-1] > ends.iloc[0] else 'falls'} with the "
+                    f"{SWEPT[k][0]}")  # fmt: skip
+    least = min(walk.values())
+    if moves[key] < BARELY * least:
+        verdict = (
+            "The clearance barely matters: the gap follows the swing foot's horizontal "
+            f"motion (it {' and '.join(ways)}), not the height the foot is lifted to"
+        )
+    elif moves[key] < least:
+        verdict = "The clearance matters, less than the walk's stride and timing"
+    else:
+        verdict = "The clearance matters as much as the walk's stride or timing"
+    return text + (
+        f". Over {line[key].min() * 100:g} to {line[key].max() * 100:g} cm the swing "
+        f"clearance moves the gap by {moves[key]:.3g} mm{share if len(at) else ''}, against "
+        f"{others}. {verdict}."
+    )
 
 
 def walk_of(scenario: str) -> dict[str, float] | None:
