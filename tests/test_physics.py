@@ -265,9 +265,12 @@ def test_the_physics_experiment_expands_into_both_robots_and_modes():
     assert {job.physics for job in full.jobs} == {"open", "admittance"}
     g1 = [job for job in full.jobs if job.robot == "g1"]
     assert g1 and all(job.model.com_height_m == get_robot("g1").com_height_m for job in g1)
+    kicks = [job for job in full.jobs if job.push is not None]
+    assert kicks and all(job.physics == "admittance" and job.loop == "stabilizer" for job in kicks)
+    assert {job.push.direction for job in kicks} == {"forward", "outward"}
     quick = load_experiment(path, quick=True)
     assert {job.generator for job in quick.jobs} == {"exact"}
-    assert len(quick.jobs) <= 4
+    assert len(quick.jobs) <= 5 and sum(job.push is not None for job in quick.jobs) == 1
 
 
 @pytest.mark.parametrize(
@@ -349,7 +352,7 @@ def test_a_kick_changes_the_momentum_as_the_cart_table_s_kick_does(talos):
 
 
 def test_a_kick_search_refuses_a_kick_outside_the_walk_before_any_work(talos_model):
-    from zmpbench.robots.execution import largest_kick_m_s
+    from zmpbench.robots.kicks import largest_kick_m_s
 
     reference = get_scenario("straight:ramped")
     com = np.zeros((reference.n, 2))

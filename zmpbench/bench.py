@@ -195,6 +195,10 @@ def evaluate(job: Job) -> dict[str, Any]:
     except ParameterError as exc:
         row.update(status="failed", error=f"{PARAMETER_ERROR}{exc}")
         return row
+    if job.push is not None and job.physics is not None:  # in physics, and on the cart-table
+        from zmpbench.robots.kicks import physics_push_row
+
+        return physics_push_row(job, row, generator, reference)
     if job.push is not None:  # the largest kick survived (zmpbench.push)
         return push_row(job, row, generator, reference, lambda: make(job.generator, **job.params))
     if job.loop != "open":

@@ -67,6 +67,8 @@ COLUMNS: dict[str, str] = {
     "kick_t_s": "float64",
     "kick_max_m_s": "float64",
     "kick_trials": "Int64",
+    "kick_max_cart_table_m_s": "float64",
+    "kick_cart_table_trials": "Int64",
     "jerk_rms_m_s3": "float64",
     "acc_max_m_s2": "float64",
     "import_ms": "float64",

@@ -231,9 +231,10 @@ class DaskExecutor:
 
 
 def prewarm(jobs: list[Job]) -> None:
-    """Before forking: build each scenario's reference and exact solution once, and import
+    """Before forking: build each scenario's reference and exact solution once, import
     each generator's optional packages once (timed as its first import, ``import_ms``,
-    which the children inherit), so that no child repeats either."""
+    which the children inherit), and load each robot of the jobs (with a physics mode, its
+    MuJoCo model too), so that no child repeats any of it."""
     from zmpbench.registry import make
     from zmpbench.runner import timed_import
 
@@ -247,6 +248,25 @@ def prewarm(jobs: list[Job]) -> None:
             timed_import(make(generator, **params))
         except Exception:  # the job reports it (skipped or failed)
             pass
+    for robot, physics in dict.fromkeys((j.robot, j.physics is not None) for j in jobs):
+        if robot is not None:  # the robot's models and the modules its rows run
+            try:
+                _prewarm_robot(robot, physics)
+            except Exception:  # the job reports it (skipped or failed)
+                pass
+
+
+def _prewarm_robot(robot: str, physics: bool) -> None:
+    """Load ``robot`` (its pinocchio model) and import the whole-body modules; with
+    ``physics``, also compile its MuJoCo model and import the physics modules."""
+    from zmpbench.robots import evaluate, get_robot  # noqa: F401 (evaluate: for the children)
+
+    loaded = get_robot(robot)
+    if physics:
+        from zmpbench.robots import execution, kicks  # noqa: F401
+        from zmpbench.robots.physics import build
+
+        build(loaded)
 
 
 class FreshProcessExecutor(LocalExecutor):

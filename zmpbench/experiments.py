@@ -110,7 +110,17 @@ _TOP_KEYS = {
     "k_xi",
     "push",
 }
-_RUN_KEYS = {"generator", "params", "grid", "scenarios", "exclude", "loop", "robot", "physics"}
+_RUN_KEYS = {
+    "generator",
+    "params",
+    "grid",
+    "scenarios",
+    "exclude",
+    "loop",
+    "robot",
+    "physics",
+    "push",
+}
 _QUICK_KEYS = {"scenarios", "max_grid_points", "generators"}
 
 
@@ -298,6 +308,10 @@ def load_experiment(
         exclude = typed(spec, "exclude", list, [], fail_run)
         try:
             loops = loop_settings(spec)[0] if "loop" in spec else default_loops
+            run_pushes = pushes
+            if "push" in spec:  # this run's kicks instead of the file's
+                run_pushes = push_settings(spec)
+                run_pushes = run_pushes[:1] if quick else run_pushes
         except ZmpBenchError as exc:
             raise fail_run(*str(exc).split(": ", 1)) from None
         if gen == "*":
@@ -354,7 +368,7 @@ def load_experiment(
                 if problem:
                     raise fail(f"{key} ({gid} {full})", problem)
                 for sc, design, mode, physics, push in itertools.product(
-                    scenarios, designs, loops, run_modes, pushes
+                    scenarios, designs, loops, run_modes, run_pushes
                 ):
                     try:  # refused before any run: a kick past the end, feedback without it
                         named = instance if gen != "*" else None

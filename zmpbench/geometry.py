@@ -101,3 +101,32 @@ def distance_outside(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     nearest = a[None] + s[..., None] * edge[None]
     dist = np.linalg.norm(points[:, None, :] - nearest, axis=2).min(axis=1)
     return np.where(inside, 0.0, dist)
+
+
+def signed_margin_to_hulls(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """Signed distance (m,) [m] of each point of points (m, 2) to the boundary of the convex
+    hull of its own vertices (m, v, 2): positive inside, negative outside (a few vertices
+    per point, e.g. the corners of the feet in contact; repeated vertices are allowed).
+
+    Vectorized over the points without computing any hull: a directed pair of vertices
+    (i, j) is an edge of the counter-clockwise hull when no vertex lies to its right
+    (within 1e-12 m); the distance to the boundary is the smallest distance to these edge
+    segments, and a point is inside when it lies to the left of all of them. Collinear
+    vertices give overlapping edges, which change neither.
+    """
+    v = vertices.shape[1]
+    i, j = np.nonzero(~np.eye(v, dtype=bool))  # every directed pair
+    a, edge = vertices[:, i], vertices[:, j] - vertices[:, i]  # (m, e, 2)
+    length2 = np.einsum("mei,mei->me", edge, edge)
+    rel_v = vertices[:, None, :, :] - a[:, :, None, :]  # (m, e, v, 2)
+    side = edge[..., None, 0] * rel_v[..., 1] - edge[..., None, 1] * rel_v[..., 0]
+    scale = np.sqrt(length2)
+    hull_edge = (side >= -1e-12 * np.maximum(scale, 1.0)[..., None]).all(axis=2)
+    hull_edge &= length2 > 1e-24
+    rel = points[:, None, :] - a  # (m, e, 2)
+    s = np.clip(np.einsum("mei,mei->me", rel, edge) / np.where(hull_edge, length2, 1.0), 0, 1)
+    dist = np.linalg.norm(rel - s[..., None] * edge, axis=2)
+    cross = edge[..., 0] * rel[..., 1] - edge[..., 1] * rel[..., 0]
+    inside = np.where(hull_edge, cross >= 0.0, True).all(axis=1)
+    nearest = np.where(hull_edge, dist, np.inf).min(axis=1)
+    return np.where(inside, nearest, -nearest)

@@ -1,6 +1,6 @@
 """A pattern executed in physics: the whole-body motion, its replay, the metrics of a
-results row, the simulated trajectory of ``zmpbench generate --physics``, and the largest
-kick a walk survives. See ``docs/methods.md#physics``.
+results row and the simulated trajectory of ``zmpbench generate --physics`` (the largest
+kick a walk survives: :mod:`zmpbench.robots.kicks`). See ``docs/methods.md#physics``.
 """
 
 from __future__ import annotations
@@ -13,9 +13,8 @@ import numpy as np
 import pandas as pd
 
 from zmpbench.errors import MissingDependency, ScenarioError
-from zmpbench.geometry import convex_hull, distance_outside, foot_polygon
+from zmpbench.geometry import distance_outside, signed_margin_to_hulls
 from zmpbench.model import CartTable
-from zmpbench.plans import Foot
 from zmpbench.reference import Reference
 from zmpbench.robots.physics import CONTACT_SHARE, GRAVITY, build, check_physics
 from zmpbench.robots.replay import PhysicsUnstable, Simulated, simulate, tilt_deg
@@ -74,14 +73,25 @@ def contact_polygon_margin(
     the simulation (normal force above :data:`CONTACT_SHARE` of the weight) at its sole
     poses; NaN where no foot is in contact."""
     threshold = CONTACT_SHARE * mass_kg * GRAVITY
+    contact = sim.foot_force_z[ticks] > threshold  # (m, 2)
+    pose = sim.sole[ticks]  # (m, 2, 3)
+    hl, hw = length_m / 2.0, width_m / 2.0
+    local = np.array([[-hl, -hw], [hl, -hw], [hl, hw], [-hl, hw]])  # geometry.foot_polygon
+    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+    corners = np.empty((*pose.shape[:2], 4, 2))  # (m, 2 feet, 4, 2)
+    corners[..., 0] = pose[..., None, 0] + c[..., None] * local[:, 0] - s[..., None] * local[:, 1]
+    corners[..., 1] = pose[..., None, 1] + s[..., None] * local[:, 0] + c[..., None] * local[:, 1]
+    # a foot out of contact takes the other's corners: its hull is the one foot's
+    left_only = contact[:, 0] & ~contact[:, 1]
+    right_only = contact[:, 1] & ~contact[:, 0]
+    corners[left_only, 1] = corners[left_only, 0]
+    corners[right_only, 0] = corners[right_only, 1]
     out = np.full(ticks.shape[0], np.nan)
-    for j, k in enumerate(ticks):
-        feet = [i for i in (0, 1) if sim.foot_force_z[k, i] > threshold]
-        if not feet or not np.isfinite(sim.cop[k]).all():
-            continue
-        corners = np.vstack([foot_polygon(Foot(*sim.sole[k, i]), length_m, width_m) for i in feet])
-        polygon = corners if len(feet) == 1 else convex_hull(corners)
-        out[j] = signed_margin(sim.cop[k][None], polygon)[0]
+    valid = contact.any(axis=1) & np.isfinite(sim.cop[ticks]).all(axis=1)
+    valid &= np.isfinite(corners).all(axis=(1, 2, 3))
+    if valid.any():
+        vertices = corners[valid].reshape(-1, 8, 2)
+        out[valid] = signed_margin_to_hulls(sim.cop[ticks][valid], vertices)
     return out
 
 
@@ -264,43 +274,3 @@ def simulated_frame(executed: Execution) -> pd.DataFrame:
         fell[sim.fall_tick :] = True
     frame["fell"] = fell
     return frame
-
-
-def largest_kick_m_s(
-    com_xy: np.ndarray,
-    reference: Reference,
-    model: CartTable,
-    robot: str,
-    t_s: float,
-    direction: tuple[float, float],
-    mode: str = "admittance",
-    max_m_s: float = 1.0,
-    resolution_m_s: float = 0.02,
-) -> tuple[float, int]:
-    """The largest CoM velocity kick [m/s] along the unit ``direction`` at ``t_s`` [s]
-    (from the start of the walk) that the robot survives in physics (:func:`simulate`'s
-    ``kick``: the cart-table kick's change of momentum), by bisection in [0, max_m_s] to
-    ``resolution_m_s``, and the number of simulations. Survived: no fall to the end of the
-    walk. The whole-body motion is built once; every trial simulates the walk again.
-    Returns max_m_s if that survives, 0 if no kick above the resolution does."""
-    from zmpbench.loop import bisect_largest
-    from zmpbench.robots.evaluate import whole_body
-
-    check_physics(robot, reference.plan, mode)
-    tick = int(math.ceil(t_s / model.dt_s - 1e-9))
-    if not 0 <= tick < reference.n:
-        end = (reference.n - 1) * model.dt_s
-        raise ScenarioError(f"a kick at {t_s} s is outside the walk (0 .. {end:g} s)")
-    unit = np.asarray(direction, dtype=float)
-    if not (np.isfinite(unit).all() and np.linalg.norm(unit) > 0):
-        raise ScenarioError(f"a kick's direction must be a non-zero vector, got {direction}")
-    unit = unit / np.linalg.norm(unit)
-    body = whole_body(com_xy, reference.plan, model, robot)
-    pm = build(body.robot)
-
-    def survives(speed: float) -> bool:
-        sim = simulate(pm, body.motion.q, model.dt_s, mode, com_xy, reference.zmp,
-                       kick=(tick, speed * unit))  # fmt: skip
-        return not sim.fell
-
-    return bisect_largest(survives, max_m_s, resolution_m_s)

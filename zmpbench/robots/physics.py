@@ -228,13 +228,18 @@ def foot_wrenches(pm: PhysicsModel, data: Any) -> np.ndarray:
     """
     mujoco = mujoco_module()
     mujoco.mj_rnePostConstraint(pm.model, data)
-    wrench = data.cfrc_ext[pm.sole_bodies]  # (2, 6): torque, force
-    origin = data.subtree_com[pm.sole_roots]  # (2, 3)
-    tau, f = wrench[:, :3], wrench[:, 3:]
-    out = np.empty((2, 3))
-    out[:, 0] = f[:, 2]
-    out[:, 1] = origin[:, 0] * f[:, 2] - tau[:, 1] - origin[:, 2] * f[:, 0]
-    out[:, 2] = origin[:, 1] * f[:, 2] + tau[:, 0] - origin[:, 2] * f[:, 1]
+    return wrench_rows(data.cfrc_ext[pm.sole_bodies], data.subtree_com[pm.sole_roots])
+
+
+def wrench_rows(cfrc: np.ndarray, origin: np.ndarray) -> np.ndarray:
+    """The rows [f_z, p_x f_z, p_y f_z] (..., 2, 3) of :func:`foot_wrenches` from the sole
+    bodies' ``cfrc_ext`` (..., 2, 6) (torque, force) and their trees' subtree CoM (..., 2, 3)
+    (any leading shape: one sample, or the samples of a run)."""
+    tau, f = cfrc[..., :3], cfrc[..., 3:]
+    out = np.empty((*cfrc.shape[:-1], 3))
+    out[..., 0] = f[..., 2]
+    out[..., 1] = origin[..., 0] * f[..., 2] - tau[..., 1] - origin[..., 2] * f[..., 0]
+    out[..., 2] = origin[..., 1] * f[..., 2] + tau[..., 0] - origin[..., 2] * f[..., 1]
     return out
 
 
