@@ -84,3 +84,40 @@ def test_distance_outside_a_square():
     pts = np.array([[0.5, 0.5], [1.5, 0.5], [2.0, 2.0], [0.5, -0.25], [1.0, 1.0]])
     d = distance_outside(pts, square)
     assert d == pytest.approx([0.0, 0.5, np.sqrt(2), 0.25, 0.0])
+
+
+def _signed_margin(point: np.ndarray, polygon: np.ndarray) -> float:
+    """Signed distance of a point to a convex CCW polygon's boundary, one hull at a time:
+    the smallest distance to an edge line inside, minus the distance outside."""
+    edge = np.roll(polygon, -1, axis=0) - polygon
+    rel = point - polygon
+    depth = ((edge[:, 0] * rel[:, 1] - edge[:, 1] * rel[:, 0]) / np.linalg.norm(edge, axis=1)).min()
+    return depth if depth >= 0.0 else -float(distance_outside(point[None], polygon)[0])
+
+
+def test_signed_margin_to_hulls_is_the_hull_by_hull_margin(rng):
+    """Against convex_hull of each point's vertices: two feet at random poses (some side
+    by side at the same heading, whose front and back edges are collinear), and one foot
+    given twice (its own rectangle)."""
+    from zmpbench.geometry import signed_margin_to_hulls
+
+    vertices, points, expected = [], [], []
+    for i in range(200):
+        yaw = rng.uniform(-0.5, 0.5)
+        a = Foot(rng.uniform(-0.1, 0.1), 0.1, yaw)
+        if i % 3 == 0:  # side by side, aligned
+            b = Foot(a.x + 0.2 * np.sin(yaw), a.y - 0.2 * np.cos(yaw), yaw)
+        else:
+            b = Foot(rng.uniform(-0.3, 0.3), rng.uniform(-0.2, 0.0), rng.uniform(-0.5, 0.5))
+        corners = [foot_polygon(a, 0.2, 0.1), foot_polygon(b, 0.2, 0.1)]
+        if i % 5 == 0:
+            corners[1] = corners[0]  # one foot only
+        stacked = np.vstack(corners)
+        point = rng.uniform(-0.4, 0.4, size=2)
+        vertices.append(stacked)
+        points.append(point)
+        hull = corners[0] if i % 5 == 0 else convex_hull(stacked)
+        expected.append(_signed_margin(point, hull))
+    got = signed_margin_to_hulls(np.array(points), np.array(vertices))
+    np.testing.assert_allclose(got, expected, atol=1e-12)
+    assert (got > 0).any() and (got < 0).any()

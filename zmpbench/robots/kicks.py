@@ -154,7 +154,11 @@ def physics_push_row(
         kick_max_cart_table_m_s=cart_max,
         kick_cart_table_trials=cart_trials,
         compute_ms=(time.perf_counter() - t0) * 1e3,
-        extras={**pattern.extras, "unstable_trials": kicks.unstable,
-                "wholebody_ms": kicks.body.seconds * 1e3},
-    )  # fmt: skip
+        extras={
+            **pattern.extras,
+            "kick_bracket_m_s": [push.max_m_s, push.resolution_m_s],
+            "unstable_trials": kicks.unstable,
+            "wholebody_ms": kicks.body.seconds * 1e3,
+        },
+    )
     return row

@@ -59,11 +59,35 @@ def build(rows: pd.DataFrame, ctx: SectionContext, spec: ReportSpec) -> list[Blo
     ok = _physics_rows(rows)
     out: list[Block] = []
     skipped = rows[rows["status"] == "skipped"]
-    if ok.empty:
+    kicks = _kick_rows(rows)
+    if ok.empty and kicks.empty:
         reasons = sorted(set(rows["error"].dropna()) - {""})
         why = f" ({reasons[0]})" if reasons else ""
         return [Text(f"No physics run completed here{why}.")]
-    out.append(Text(_overview(ok, rows)))
+    if not ok.empty:
+        out += _executions(ok, rows, spec)
+    if not skipped.empty:
+        reasons = skipped.groupby(["robot", "scenario"])["error"].first().reset_index()
+        out.append(Table("Skipped rows and why.", reasons))
+    if not kicks.empty:
+        out.append(
+            Table(
+                "Kicks: the largest CoM velocity kick survived in physics (MuJoCo, under the "
+                "stabilizer) and, for the same pattern, kick and bisection, on the cart-table "
+                "in stabilizer mode [m/s].",
+                _kick_table(kicks),
+            )
+        )
+        out.append(Text(_kick_sentence(kicks)))
+    out += _figures(ok, ctx, spec)
+    out.append(Text(NO_FRAMES))
+    return out
+
+
+def _executions(ok: pd.DataFrame, rows: pd.DataFrame, spec: ReportSpec) -> list[Block]:
+    """The overview, the walks that complete and the per-generator tables of the
+    executions (rows with ``fell``), and whether the generators can be told apart."""
+    out: list[Block] = [Text(_overview(ok, rows))]
     out.append(Table("Which walks complete, per robot, mode and generator.", _walks(ok)))
     for (robot, stabilizer), group in ok.groupby(["robot", "stabilizer"], sort=True):
         out.append(
@@ -75,12 +99,92 @@ def build(rows: pd.DataFrame, ctx: SectionContext, spec: ReportSpec) -> list[Blo
             )
         )
     out.append(Text(_distinguishable(ok, spec.compensated)))
-    if not skipped.empty:
-        reasons = skipped.groupby(["robot", "scenario"])["error"].first().reset_index()
-        out.append(Table("Skipped rows and why.", reasons))
-    out += _figures(ok, ctx, spec)
-    out.append(Text(NO_FRAMES))
     return out
+
+
+def _kick_rows(rows: pd.DataFrame) -> pd.DataFrame:
+    if "kick_max_cart_table_m_s" not in rows:
+        return rows.iloc[:0]
+    return ok_rows(rows)[lambda f: f["kick_max_m_s"].notna()]
+
+
+def _kick_table(kicks: pd.DataFrame) -> pd.DataFrame:
+    table = kicks.assign(
+        physics=kicks["kick_max_m_s"],
+        cart=kicks["kick_max_cart_table_m_s"],
+    )
+    table = table.assign(ratio=table["physics"] / table["cart"])
+    columns = ["robot", "scenario", "generator", "push_direction", "kick_t_s", "physics"]
+    columns += ["cart", "ratio", "kick_trials"]
+    return (
+        table[columns]
+        .rename(
+            columns={
+                "push_direction": "direction",
+                "kick_t_s": "kick at [s]",
+                "physics": "in physics",
+                "cart": "cart-table",
+                "ratio": "physics / cart-table",
+                "kick_trials": "physics trials",
+            }
+        )
+        .sort_values(["robot", "scenario", "direction", "generator"])
+        .reset_index(drop=True)
+    )
+
+
+def _resolution(kicks: pd.DataFrame) -> str:
+    """The bisection's bracket and resolution, from the rows' extras (one for all, or
+    nothing)."""
+    brackets = set()
+    for extras in kicks["extras"]:
+        bracket = (json.loads(extras) if isinstance(extras, str) else {}).get("kick_bracket_m_s")
+        brackets.add(tuple(bracket) if bracket else None)
+    if len(brackets) != 1 or None in brackets:
+        return ""
+    top, step = brackets.pop()
+    return f" (bisected in [0, {top:g}] m/s to {step:g} m/s)"
+
+
+def _kick_sentence(kicks: pd.DataFrame) -> str:
+    """What the kick table says, per direction, computed from the rows."""
+    parts = []
+    for direction, group in kicks.groupby("push_direction", sort=True):
+        both = group.dropna(subset=["kick_max_cart_table_m_s"])
+        phys, cart = both["kick_max_m_s"], both["kick_max_cart_table_m_s"]
+        n = len(both)
+        if n == 0:
+            continue
+        more, less = int((phys > cart).sum()), int((phys < cart).sum())
+        which = f"`{both['generator'].iloc[0]}`" if n == 1 else f"each of the {n} generators"
+        if more == n:
+            verdict = f"more than on the cart-table for {which}"
+        elif less == n:
+            verdict = f"less than on the cart-table for {which}"
+        elif more + less == 0:
+            verdict = f"as much as on the cart-table for {which}"
+        else:
+            verdict = (
+                f"more than on the cart-table for {more}, less for {less} and as much for "
+                f"{n - more - less} of the {n} generators"
+            )
+        parts.append(
+            f"kicked {direction}, {_span(phys)} m/s in physics against {_span(cart)} m/s on "
+            f"the cart-table: {verdict}"
+        )
+    if not parts:
+        return "No kick was bisected on the cart-table beside physics."
+    robots = ", ".join(f"`{r}`" for r in sorted(kicks["robot"].unique()))
+    return (
+        f"On {robots}{_resolution(kicks)}, {'; '.join(parts)}. Survived in physics: no fall "
+        "to the end of the walk; on the cart-table: no fall and the CoM at rest over the "
+        "last ZMP at the end (the push-recovery criterion)."
+    )
+
+
+def _span(values: pd.Series) -> str:
+    lo, hi = values.min(), values.max()
+    return f"{lo:.2f}" if abs(hi - lo) < 5e-3 else f"{lo:.2f}-{hi:.2f}"
 
 
 def _mode_name(stabilizer: str) -> str:
