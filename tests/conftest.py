@@ -1,8 +1,15 @@
+import os
+
 import numpy as np
 import pytest
 
 from zmpbench.model import CartTable
 from zmpbench.scenarios import get_scenario
+
+# MuJoCo picks its OpenGL back end when it is first imported: without a display, EGL (as
+# zmpbench.robots.physics.mujoco_module does), whichever test module imports it first
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "egl"
 
 
 @pytest.fixture(scope="session")

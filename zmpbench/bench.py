@@ -224,7 +224,10 @@ def evaluate(job: Job) -> dict[str, Any]:
         if job.robot is not None and row["status"] == "ok" and job.physics is not None:
             from zmpbench.robots.execution import physics_row  # multibody and physics columns
 
-            series = physics_row(traj, reference, job.model, job.robot, job.physics, row)
+            frames = job.trajectory_dir is not None  # a figure's run: a strip of frames too
+            series = physics_row(
+                traj, reference, job.model, job.robot, job.physics, row, frames=frames
+            )
         elif job.robot is not None and row["status"] == "ok":  # the multibody columns
             from zmpbench.robots.evaluate import multibody_row
 

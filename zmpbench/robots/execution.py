@@ -169,14 +169,36 @@ def physics_metrics(
     return metrics, extras
 
 
+#: the configurations a row whose trajectory is saved keeps for a strip of frames
+STRIP_FRAMES = 6
+
+
+def strip_frames(run: Execution, dt_s: float, count: int = STRIP_FRAMES) -> dict[str, list]:
+    """``count`` instants evenly spread over the walking phase (up to the fall) and the
+    simulated pinocchio configuration at each, rounded to 1e-6 (a picture's precision):
+    ``{"t_s": [...], "q": [[...], ...]}``, for the report's strip of rendered frames."""
+    sim, pm = run.sim, build(run.body.robot)
+    end = run.k1 if sim.fall_tick is None else min(run.k1, sim.fall_tick)
+    ticks = np.unique(np.linspace(run.k0, max(run.k0, end - 1), count).round().astype(int))
+    q = [np.round(pm.configuration(sim.qpos[k]), 6).tolist() for k in ticks]
+    return {"t_s": [round(float(k * dt_s), 6) for k in ticks], "q": q}
+
+
 def physics_row(
-    traj: Trajectory, reference: Reference, model: CartTable, robot: str, mode: str, row: dict
+    traj: Trajectory,
+    reference: Reference,
+    model: CartTable,
+    robot: str,
+    mode: str,
+    row: dict,
+    frames: bool = False,
 ) -> dict[str, np.ndarray]:
     """Add the multibody and physics columns of a benchmark row (``zmpbench.bench``) to
     ``row`` in place (an unstable simulation, or any failure, fails the row with the
     reason); return the series to save with the run's trajectory (each (n, 2), NaN after
     a fall): ``zmp_multibody``, ``cop`` [m], ``base_z_tilt`` (base height [m], tilt
-    [deg]) and ``force_z`` (left, right [N])."""
+    [deg]) and ``force_z`` (left, right [N]). ``frames``: also keep a few configurations
+    in the row's extras (:func:`strip_frames`, under ``frames``)."""
     from zmpbench.robots.evaluate import multibody_metrics, padded
 
     com = traj.com[:, 0, :]
@@ -193,6 +215,8 @@ def physics_row(
     row.update(multibody)
     row.update(metrics)
     row["extras"] = {**(row.get("extras") or traj.extras), **mb_extras, **extras}
+    if frames:
+        row["extras"]["frames"] = strip_frames(executed, model.dt_s)
     sim = executed.sim
     return {
         "zmp_multibody": padded(executed.body.zmp),

@@ -24,6 +24,7 @@ from __future__ import annotations
 import functools
 import importlib.util
 import math
+import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from typing import Any
@@ -44,9 +45,12 @@ CONTACT_SHARE = 0.01
 
 @functools.cache
 def mujoco_module():
-    """``import mujoco`` (once per process), or MissingDependency naming the extra."""
+    """``import mujoco`` (once per process), or MissingDependency naming the extra. Without
+    a display and without ``MUJOCO_GL`` set, its offscreen rendering is EGL's."""
     if importlib.util.find_spec("mujoco") is None:
         raise MissingDependency(physics_unavailable_reason())
+    if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+        os.environ["MUJOCO_GL"] = "egl"  # offscreen rendering without a display (render.py)
     import mujoco
 
     return mujoco

@@ -45,7 +45,9 @@ class Simulated:
     some joint torque is at its limit; fell : whether it fell (the samples after the fall
     are NaN); fall_tick : the first sample of the fall, or None; settle_s : the standing
     time simulated before the walk [s]; wall_s : wall time of the simulation [s];
-    sim_steps : simulation steps taken (standing included); mode : 'open' or 'admittance'.
+    sim_steps : simulation steps taken (standing included); mode : 'open' or 'admittance';
+    qpos : (n, nq) MuJoCo's configuration at each sample (the state then, not the last
+    step's start; NaN after a fall).
     """
 
     t: np.ndarray
@@ -62,6 +64,7 @@ class Simulated:
     cpu_s: float
     sim_steps: int
     mode: str
+    qpos: np.ndarray | None = None
 
 
 @dataclass
@@ -158,7 +161,7 @@ class Replay:
             "geom_xpos": np.full((n, 2, 3), np.nan),
             "geom_xmat": np.full((n, 2, 9), np.nan),
             "force": np.zeros((n, nu)),
-            "joints": np.full((n, nu), np.nan),
+            "qpos": np.full((n, model.nq), np.nan),
         }
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         return Resume(0, data, np.zeros(2), record, self.settle, float(data.qpos[2]), wall, cpu)
@@ -188,7 +191,7 @@ class Replay:
         xpos, xquat, com = record["xpos"], record["xquat"], record["com"]
         cfrc, origin = record["cfrc"], record["origin"]
         gxpos, gxmat = record["geom_xpos"], record["geom_xmat"]
-        force, joints = record["force"], record["joints"]
+        force, qpos_record = record["force"], record["qpos"]
         qpos, ctrl, xfrc = data.qpos, data.ctrl, data.xfrc_applied
         body_xpos, body_xquat, subtree_com = data.xpos, data.xquat, data.subtree_com
         cfrc_ext, geom_xpos, geom_xmat = data.cfrc_ext, data.geom_xpos, data.geom_xmat
@@ -224,10 +227,10 @@ class Replay:
             gxpos[k] = geom_xpos[sg]
             gxmat[k] = geom_xmat[sg]
             force[k] = act_force
-            joints[k] = qpos[qa]
+            qpos_record[k] = qpos
             z, qx, qy = float(qpos[2]), float(qpos[4]), float(qpos[5])
             if not (math.isfinite(z) and math.isfinite(qx) and math.isfinite(qy)):
-                self._check_joints(joints, k)
+                self._check_joints(qpos_record[:, qa], k)
                 raise PhysicsUnstable(f"the simulation diverged (NaN state) at t = {k * dt:.3f} s")
             tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
             if z < z_fall or tilt > FALL_TILT_RAD:
@@ -259,7 +262,7 @@ class Replay:
                 else:
                     step(model, data)
             steps += sub
-        self._check_joints(joints, n if fall_tick is None else fall_tick)
+        self._check_joints(qpos_record[:, qa], n if fall_tick is None else fall_tick)
         wall = start.wall_s + time.perf_counter() - t0
         cpu = start.cpu_s + time.process_time() - c0
         return self._simulated(record, fall_tick, steps, wall, cpu), None
@@ -309,6 +312,7 @@ class Replay:
             cpu_s=cpu,
             sim_steps=steps,
             mode=self.mode,
+            qpos=record["qpos"],
         )
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from zmpbench.report import plots
@@ -39,12 +40,10 @@ COLUMNS = {
     "physics_s_per_s": ("wall s per simulated s", "median", 1.0),
     "physics_cpu_s_per_s": ("CPU s per simulated s", "median", 1.0),
 }
-#: why the section draws no strip of rendered frames
+#: why the section draws no strip of rendered frames: no row keeps configurations
 NO_FRAMES = (
-    "No strip of rendered frames: the report is rebuilt from the results and their "
-    "extracts, which keep the base pose, CoM, CoP and contact forces of a simulated walk but "
-    "not the joint configurations a renderer needs, and the simulated model carries no "
-    "visual meshes (only the inertias and the sole boxes)."
+    "No strip of rendered frames: no row here keeps the simulated configurations of a walk "
+    "(the runs whose trajectories are saved keep a few in their extras)."
 )
 #: the spread of the CoP error across generators, as a share of its median, below which
 #: they are called indistinguishable
@@ -80,8 +79,43 @@ def build(rows: pd.DataFrame, ctx: SectionContext, spec: ReportSpec) -> list[Blo
         )
         out.append(Text(_kick_sentence(kicks)))
     out += _figures(ok, ctx, spec)
-    out.append(Text(NO_FRAMES))
+    out += _frame_strip(ok, ctx, spec)
     return out
+
+
+def _frame_strip(ok: pd.DataFrame, ctx: SectionContext, spec: ReportSpec) -> list[Block]:
+    """A strip of rendered frames of one walk: the first run that keeps configurations
+    (``frames`` in its extras; the subject's first, under the stabilizer first), drawn by
+    :func:`zmpbench.robots.render.render_frames` where offscreen rendering works."""
+    candidates = []
+    for _, row in ok.iterrows():
+        extras = json.loads(row["extras"]) if isinstance(row["extras"], str) else {}
+        if extras.get("frames"):
+            rank = (row["generator"] != spec.subject, row["stabilizer"] == "open")
+            candidates.append((rank, row, extras["frames"]))
+    if not candidates:
+        return [Text(NO_FRAMES)]
+    _, row, frames = min(candidates, key=lambda c: c[0])
+    from zmpbench.errors import MissingDependency
+    from zmpbench.robots import get_robot
+    from zmpbench.robots.render import RenderUnavailable, render_frames
+
+    try:
+        images = render_frames(get_robot(row["robot"]), frames["q"])
+    except (MissingDependency, RenderUnavailable) as exc:
+        return [Text(f"No strip of rendered frames: {exc}.")]
+    fig, axes = plots.plt.subplots(1, len(images), figsize=(2.0 * len(images), 3.0))
+    for ax, image, t in zip(np.atleast_1d(axes), images, frames["t_s"], strict=True):
+        ax.imshow(image)
+        ax.set_title(f"t = {t:.2f} s", fontsize=8)
+        ax.axis("off")
+    title = (
+        f"`{row['generator']}` on {row['scenario']}, `{row['robot']}` in MuJoCo "
+        f"({_mode_name(row['stabilizer'])}): the simulated configurations over the walk"
+    )
+    filename = f"{row['robot']}-{stem_of(row['scenario'])}-frames.png"
+    plots.save(fig, ctx.figure_path(filename))
+    return [ctx.figure(filename, title)]
 
 
 def _executions(ok: pd.DataFrame, rows: pd.DataFrame, spec: ReportSpec) -> list[Block]:
