@@ -173,3 +173,28 @@ def test_the_kick_sentence_says_what_the_rows_hold(physics, cart, words, tmp_pat
     np.testing.assert_allclose(
         table["physics / cart-table"], np.array(physics) / np.array(cart), rtol=1e-12
     )
+
+
+def test_a_run_s_push_table_is_its_own_and_is_checked_with_its_key(tmp_path):
+    """A run's ``push`` replaces the file's for that run only; a bad key in it names the
+    run."""
+    from zmpbench.errors import ExperimentError
+    from zmpbench.experiments import load_experiment
+
+    head = 'title = "t"\nscenarios = ["straight"]\nrobot = "talos"\nphysics = ["admittance"]\n'
+    runs = (
+        '[[runs]]\ngenerator = "exact"\n'
+        '[[runs]]\ngenerator = "exact"\n'
+        'push = { directions = ["outward"], phases = ["single"], max_m_s = 1.0, '
+        "resolution_m_s = 0.05 }\n"
+    )
+    path = tmp_path / "kicks.toml"
+    path.write_text(head + runs)
+    jobs = load_experiment(path).jobs
+    assert [job.push for job in jobs][0] is None
+    pushed = [job for job in jobs if job.push is not None]
+    assert len(pushed) == 1 and pushed[0].push.direction == "outward"
+    assert pushed[0].push.resolution_m_s == 0.05 and pushed[0].loop == "stabilizer"
+    path.write_text(head + '[[runs]]\ngenerator = "exact"\npush = { speed = 1 }\n')
+    with pytest.raises(ExperimentError, match=r"runs\[0\]\.push\.speed: unknown key"):
+        load_experiment(path)

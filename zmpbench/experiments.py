@@ -51,6 +51,9 @@ and the ``[report]`` table. An experiment file, in short::
     grid = { preview_samples = [40, 80, 160] }   # cartesian product
     scenarios = ["straight"]       # optional: overrides the file's scenarios
     robot = "g1"                   # optional: overrides the file's robot (and its height)
+    push = { directions = ["forward"] }   # optional: this run's kicks instead of [push]
+                                   # (with robot and physics: the largest kick survived
+                                   # in MuJoCo beside the cart-table's, zmpbench.robots.kicks)
 
     [quick]                        # what --quick runs instead (smoke test)
     scenarios = ["straight:ramped"]
