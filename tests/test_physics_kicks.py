@@ -198,3 +198,28 @@ def test_a_run_s_push_table_is_its_own_and_is_checked_with_its_key(tmp_path):
     path.write_text(head + '[[runs]]\ngenerator = "exact"\npush = { speed = 1 }\n')
     with pytest.raises(ExperimentError, match=r"runs\[0\]\.push\.speed: unknown key"):
         load_experiment(path)
+
+
+def test_generate_physics_gives_the_scenario_s_kick_to_the_simulated_robot(tmp_path, capsys):
+    """``--disturb kick@T:VX,VY`` with ``--physics``: the simulated walk is the unkicked
+    one up to the kick's tick, and one tick later its CoM has moved by about
+    VX (T_tick - h) more (the kick over the first step of the tick); other disturbances
+    are refused with one line."""
+    import pandas as pd
+
+    from zmpbench.cli import main
+
+    base = ["generate", "exact", "--footsteps", str(KICK_PLAN), "--robot", "talos", "--physics"]
+    free, kicked = tmp_path / "free.csv", tmp_path / "kicked.csv"
+    assert main([*base, "--out", str(free)]) == 0
+    assert main([*base, "--disturb", "kick@5:0.3,0", "--out", str(kicked)]) == 0
+    assert "kicked at 5.000 s by (0.3, 0) m/s" in capsys.readouterr().out
+    a, b = pd.read_csv(free), pd.read_csv(kicked)
+    k = int(np.flatnonzero(a["t"].to_numpy() >= 5.0 - 1e-9)[0])
+    np.testing.assert_allclose(b["com_x"][: k + 1], a["com_x"][: k + 1], atol=1e-9)
+    h, dt = 1e-3, float(a["t"][1] - a["t"][0])
+    expected = 0.3 * (dt - h)
+    assert abs((b["com_x"][k + 1] - a["com_x"][k + 1]) - expected) < 0.2 * expected
+    bad = main([*base, "--disturb", "noise:0.001,0", "--out", str(tmp_path / "bad.csv")])
+    err = capsys.readouterr().err.strip()
+    assert bad == 2 and "kicks only; remove noise" in err and "\n" not in err

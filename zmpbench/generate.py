@@ -71,6 +71,11 @@ def generate(args: argparse.Namespace, params: dict) -> bool:
         scenario = "+".join([args.scenario, *(args.disturb or [])])
         reference = get_scenario(scenario, model.dt_s)
     loop, disturbances = loop_options(reference, bool(args.scenario), args.disturb, args.loop)
+    kick = None
+    if args.physics:  # a kick is given to the simulated robot; nothing else applies there
+        from zmpbench.robots.execution import physics_kick
+
+        kick = physics_kick(reference, disturbances)
     reason = unavailable_reason(args.generator, imports=True)  # a broken package too
     if reason:
         raise GeneratorUnavailable(f"generator {args.generator!r} cannot run here: {reason}")
@@ -98,7 +103,10 @@ def generate(args: argparse.Namespace, params: dict) -> bool:
     if args.robot:  # the multibody ZMP and joints, or the walk in physics (zmpbench.robots)
         from zmpbench.robots.execution import robot_outputs
 
-        out, note = robot_outputs(traj, reference, model, out, args)
+        pattern = traj
+        if args.physics and loop != "open":  # the simulated robot closes its own loop
+            pattern = run(make(args.generator, **params), reference, model)
+        out, note = robot_outputs(pattern, reference, model, out, args, kick)
         print(note)
     write_or_keep(lambda to: out.to_csv(to, index=False, float_format="%.10g"), args.out, "--out")
     print(f"wrote {len(out)} samples to {args.out}")

@@ -39,16 +39,18 @@ def execute(
     model: CartTable,
     robot: str,
     mode: str = "admittance",
+    kick: tuple[int, np.ndarray] | None = None,
 ) -> Execution:
     """Execute CoM positions com_xy (n, 2) [m] on ``robot`` in MuJoCo: the whole-body
-    motion of :func:`zmpbench.robots.evaluate.whole_body`, then :func:`simulate`."""
+    motion of :func:`zmpbench.robots.evaluate.whole_body`, then :func:`simulate` (with
+    ``kick``: (tick, CoM velocity change (2,) [m/s]) given to the simulated robot)."""
     from zmpbench.robots.evaluate import whole_body
     from zmpbench.robots.swing import swings
 
     check_physics(robot, reference.plan, mode)
     body = whole_body(com_xy, reference.plan, model, robot)
     pm = build(body.robot)
-    sim = simulate(pm, body.motion.q, model.dt_s, mode, com_xy, reference.zmp)
+    sim = simulate(pm, body.motion.q, model.dt_s, mode, com_xy, reference.zmp, kick=kick)
     k0 = int(round(reference.plan.standing_start_s / model.dt_s))
     k1 = max(sw.k1 for sw in swings(reference.plan, model.dt_s))
     return Execution(body, sim, k0, min(k1, reference.n))
@@ -248,14 +250,41 @@ def check_generate_options(args: Any) -> None:
     check_robot_options(args.robot, args.joints_out, bool(args.zmp_csv))
 
 
+def physics_kick(reference: Reference, disturbances: Any) -> tuple[int, np.ndarray] | None:
+    """The kick ``generate --physics`` gives the simulated robot: the scenario's
+    ``kick@T:VX,VY`` (:mod:`zmpbench.disturbances`) as (its tick, (VX, VY) [m/s]), or
+    None without one. ScenarioError (one line, exit 2) for the disturbances that act on
+    the cart-table loop only (noise, delay, height) and for a kick after the walk."""
+    from zmpbench.plant import kick_tick
+
+    others = [kind for kind in disturbances.given if kind != "kick"]
+    if others:
+        raise ScenarioError(
+            f"--physics gives the simulated robot kicks only; remove {', '.join(others)} "
+            "(disturbances of the cart-table loop)"
+        )
+    tick = kick_tick(reference, disturbances)
+    if tick is None:
+        return None
+    if tick >= reference.n:
+        raise ScenarioError(f"the kick at {disturbances.kick_t_s:g} s is after the end of the walk")
+    return tick, np.asarray(disturbances.kick_m_s, dtype=float)
+
+
 def robot_outputs(
-    traj: Trajectory, reference: Reference, model: CartTable, out: pd.DataFrame, args: Any
+    traj: Trajectory,
+    reference: Reference,
+    model: CartTable,
+    out: pd.DataFrame,
+    args: Any,
+    kick: tuple[int, np.ndarray] | None = None,
 ) -> tuple[pd.DataFrame, str]:
     """What ``zmpbench generate --robot`` writes to ``--out`` and the line it prints: the
     pattern with its multibody ZMP (and the configurations to ``--joints-out``,
     :func:`zmpbench.robots.evaluate.write_multibody_outputs`), or with ``--physics`` the
     simulated walk (:func:`simulated_frame`) in ``args.stabilizer`` mode (default
-    ``admittance``; ``--joints-out``: the configurations it tracked)."""
+    ``admittance``; ``--joints-out``: the configurations it tracked), kicked by ``kick``
+    (:func:`physics_kick`)."""
     from zmpbench.robots.evaluate import joints_frame, write_multibody_outputs
 
     joints = args.joints_out
@@ -264,13 +293,17 @@ def robot_outputs(
         note = f", configurations in {joints}" if joints else ""
         return out, f"{args.robot}: whole-body motion in {body.seconds:.2f} s{note}"
     com = traj.com[:, 0, :]
-    executed = execute(com, reference, model, args.robot, args.stabilizer or "admittance")
+    executed = execute(com, reference, model, args.robot, args.stabilizer or "admittance", kick)
     if joints:
         joints_frame(executed.body, traj.t).to_csv(joints, index=False, float_format="%.17g")
     metrics, _ = physics_metrics(executed, reference, com)
     fell = f"fell at {metrics['fall_time_s']:.2f} s" if metrics["fell"] else "walked"
+    kicked = ""
+    if kick is not None:
+        dv = kick[1]
+        kicked = f"kicked at {kick[0] * model.dt_s:.3f} s by ({dv[0]:g}, {dv[1]:g}) m/s, "
     return simulated_frame(executed), (
-        f"{args.robot} in physics ({metrics['stabilizer']}): {fell}, "
+        f"{args.robot} in physics ({metrics['stabilizer']}): {kicked}{fell}, "
         f"{metrics['steps_completed']} steps, CoP-reference RMS "
         f"{metrics['cop_ref_rms_m'] * 1e3:.1f} mm, tilt max {metrics['tilt_max_deg']:.1f} deg, "
         f"{metrics['physics_s_per_s']:.3f} s per simulated s"

@@ -4,7 +4,9 @@
 ``settle_s``, then tracks the motion's joint trajectory (linearly interpolated between
 the pattern's ticks) by PD with velocity feed-forward, open loop or with the stabilizer
 of :mod:`zmpbench.robots.stabilizer`, recording at every tick the base, CoM, CoP and
-contact forces, and stops at a fall. See ``docs/methods.md#physics``.
+contact forces, and stops at a fall. It is one run of a :class:`Replay`, which prepares
+a motion once and can stop at a tick and resume there (a :class:`Resume`), as the kicks
+of :mod:`zmpbench.robots.kicks` do. See ``docs/methods.md#physics``.
 """
 
 from __future__ import annotations
