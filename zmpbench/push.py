@@ -178,15 +178,24 @@ def push_loop(scenario: str, mode: str | None, dt_s: float, push: Push) -> str:
     run starts: a closed loop, a walk without disturbances (the bisection's kick is the
     only one) and a kick inside it (:func:`check_push`). Raises UsageError or
     ScenarioError naming what to change."""
-    from zmpbench.scenarios import get_scenario, parse_scenario
+    from zmpbench.scenarios import parse_scenario
 
     mode = mode or "stabilizer"
     if mode == "open":
         raise UsageError("a push needs a closed loop: loop = 'stabilizer' or 'feedback'")
     if parse_scenario(scenario).disturbances:
         raise UsageError(f"{scenario!r}: a push experiment's walks take no disturbances")
-    check_push(get_scenario(scenario, dt_s), push)
+    check_push(_reference(scenario, dt_s), push)
     return mode
+
+
+@functools.lru_cache(maxsize=64)
+def _reference(scenario: str, dt_s: float) -> Reference:
+    """The scenario's reference, built once per process for the checks of its many push
+    jobs (an experiment file is loaded with a job per generator, direction and phase)."""
+    from zmpbench.scenarios import get_scenario
+
+    return get_scenario(scenario, dt_s)
 
 
 def kick_text(t_s: float, direction: tuple[float, float], speed_m_s: float) -> str:
