@@ -203,6 +203,10 @@ def evaluate(job: Job) -> dict[str, Any]:
     except ParameterError as exc:
         row.update(status="failed", error=f"{PARAMETER_ERROR}{exc}")
         return row
+    if job.push is not None and job.physics is not None:  # in physics, and on the cart-table
+        from zmpbench.robots.kicks import physics_push_row
+
+        return physics_push_row(job, row, generator, reference)
     if job.push is not None:  # the largest kick survived (zmpbench.push)
         return push_row(job, row, generator, reference, lambda: make(job.generator, **job.params))
     if job.loop != "open":
@@ -228,7 +232,10 @@ def evaluate(job: Job) -> dict[str, Any]:
         if job.robot is not None and row["status"] == "ok" and job.physics is not None:
             from zmpbench.robots.execution import physics_row  # multibody and physics columns
 
-            series = physics_row(traj, reference, job.model, job.robot, job.physics, row)
+            frames = job.trajectory_dir is not None  # a figure's run: a strip of frames too
+            series = physics_row(
+                traj, reference, job.model, job.robot, job.physics, row, frames=frames
+            )
         elif job.robot is not None and row["status"] == "ok":  # the multibody columns
             from zmpbench.robots.evaluate import multibody_row
 

@@ -54,6 +54,9 @@ and the ``[report]`` table. An experiment file, in short::
     scenarios = ["straight"]       # optional: overrides the file's scenarios
     robot = "g1"                   # optional: overrides the file's robot (and its height)
     swing_clearance_m = 0.0        # optional: overrides the file's swing clearance [m]
+    push = { directions = ["forward"] }   # optional: this run's kicks instead of [push]
+                                   # (with robot and physics: the largest kick survived
+                                   # in MuJoCo beside the cart-table's, zmpbench.robots.kicks)
 
     [quick]                        # what --quick runs instead (smoke test)
     scenarios = ["straight:ramped"]
@@ -130,6 +133,7 @@ _RUN_KEYS = {
     "robot",
     "swing_clearance_m",
     "physics",
+    "push",
 }
 _QUICK_KEYS = {"scenarios", "max_grid_points", "generators"}
 
@@ -324,6 +328,10 @@ def load_experiment(
         exclude = typed(spec, "exclude", list, [], fail_run)
         try:
             loops = loop_settings(spec)[0] if "loop" in spec else default_loops
+            run_pushes = pushes
+            if "push" in spec:  # this run's kicks instead of the file's
+                run_pushes = push_settings(spec)
+                run_pushes = run_pushes[:1] if quick else run_pushes
         except ZmpBenchError as exc:
             raise fail_run(*str(exc).split(": ", 1)) from None
         if gen == "*":
@@ -380,7 +388,7 @@ def load_experiment(
                 if problem:
                     raise fail(f"{key} ({gid} {full})", problem)
                 for sc, design, mode, physics, push in itertools.product(
-                    scenarios, designs, loops, run_modes, pushes
+                    scenarios, designs, loops, run_modes, run_pushes
                 ):
                     try:  # refused before any run: a kick past the end, feedback without it
                         named = instance if gen != "*" else None

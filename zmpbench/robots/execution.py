@@ -1,6 +1,6 @@
 """A pattern executed in physics: the whole-body motion, its replay, the metrics of a
-results row, the simulated trajectory of ``zmpbench generate --physics``, and the largest
-kick a walk survives. See ``docs/methods.md#physics``.
+results row and the simulated trajectory of ``zmpbench generate --physics`` (the largest
+kick a walk survives: :mod:`zmpbench.robots.kicks`). See ``docs/methods.md#physics``.
 """
 
 from __future__ import annotations
@@ -13,9 +13,8 @@ import numpy as np
 import pandas as pd
 
 from zmpbench.errors import MissingDependency, ScenarioError
-from zmpbench.geometry import convex_hull, distance_outside, foot_polygon
+from zmpbench.geometry import distance_outside, signed_margin_to_hulls
 from zmpbench.model import CartTable
-from zmpbench.plans import Foot
 from zmpbench.reference import Reference
 from zmpbench.robots.physics import CONTACT_SHARE, GRAVITY, build, check_physics
 from zmpbench.robots.replay import PhysicsUnstable, Simulated, simulate, tilt_deg
@@ -40,16 +39,18 @@ def execute(
     model: CartTable,
     robot: str,
     mode: str = "admittance",
+    kick: tuple[int, np.ndarray] | None = None,
 ) -> Execution:
     """Execute CoM positions com_xy (n, 2) [m] on ``robot`` in MuJoCo: the whole-body
-    motion of :func:`zmpbench.robots.evaluate.whole_body`, then :func:`simulate`."""
+    motion of :func:`zmpbench.robots.evaluate.whole_body`, then :func:`simulate` (with
+    ``kick``: (tick, CoM velocity change (2,) [m/s]) given to the simulated robot)."""
     from zmpbench.robots.evaluate import whole_body
     from zmpbench.robots.swing import swings
 
     check_physics(robot, reference.plan, mode)
     body = whole_body(com_xy, reference.plan, model, robot)
     pm = build(body.robot)
-    sim = simulate(pm, body.motion.q, model.dt_s, mode, com_xy, reference.zmp)
+    sim = simulate(pm, body.motion.q, model.dt_s, mode, com_xy, reference.zmp, kick=kick)
     k0 = int(round(reference.plan.standing_start_s / model.dt_s))
     k1 = max(sw.k1 for sw in swings(reference.plan, model.dt_s))
     return Execution(body, sim, k0, min(k1, reference.n))
@@ -74,14 +75,25 @@ def contact_polygon_margin(
     the simulation (normal force above :data:`CONTACT_SHARE` of the weight) at its sole
     poses; NaN where no foot is in contact."""
     threshold = CONTACT_SHARE * mass_kg * GRAVITY
+    contact = sim.foot_force_z[ticks] > threshold  # (m, 2)
+    pose = sim.sole[ticks]  # (m, 2, 3)
+    hl, hw = length_m / 2.0, width_m / 2.0
+    local = np.array([[-hl, -hw], [hl, -hw], [hl, hw], [-hl, hw]])  # geometry.foot_polygon
+    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+    corners = np.empty((*pose.shape[:2], 4, 2))  # (m, 2 feet, 4, 2)
+    corners[..., 0] = pose[..., None, 0] + c[..., None] * local[:, 0] - s[..., None] * local[:, 1]
+    corners[..., 1] = pose[..., None, 1] + s[..., None] * local[:, 0] + c[..., None] * local[:, 1]
+    # a foot out of contact takes the other's corners: its hull is the one foot's
+    left_only = contact[:, 0] & ~contact[:, 1]
+    right_only = contact[:, 1] & ~contact[:, 0]
+    corners[left_only, 1] = corners[left_only, 0]
+    corners[right_only, 0] = corners[right_only, 1]
     out = np.full(ticks.shape[0], np.nan)
-    for j, k in enumerate(ticks):
-        feet = [i for i in (0, 1) if sim.foot_force_z[k, i] > threshold]
-        if not feet or not np.isfinite(sim.cop[k]).all():
-            continue
-        corners = np.vstack([foot_polygon(Foot(*sim.sole[k, i]), length_m, width_m) for i in feet])
-        polygon = corners if len(feet) == 1 else convex_hull(corners)
-        out[j] = signed_margin(sim.cop[k][None], polygon)[0]
+    valid = contact.any(axis=1) & np.isfinite(sim.cop[ticks]).all(axis=1)
+    valid &= np.isfinite(corners).all(axis=(1, 2, 3))
+    if valid.any():
+        vertices = corners[valid].reshape(-1, 8, 2)
+        out[valid] = signed_margin_to_hulls(sim.cop[ticks][valid], vertices)
     return out
 
 
@@ -159,14 +171,36 @@ def physics_metrics(
     return metrics, extras
 
 
+#: the configurations a row whose trajectory is saved keeps for a strip of frames
+STRIP_FRAMES = 6
+
+
+def strip_frames(run: Execution, dt_s: float, count: int = STRIP_FRAMES) -> dict[str, list]:
+    """``count`` instants evenly spread over the walking phase (up to the fall) and the
+    simulated pinocchio configuration at each, rounded to 1e-6 (a picture's precision):
+    ``{"t_s": [...], "q": [[...], ...]}``, for the report's strip of rendered frames."""
+    sim, pm = run.sim, build(run.body.robot)
+    end = run.k1 if sim.fall_tick is None else min(run.k1, sim.fall_tick)
+    ticks = np.unique(np.linspace(run.k0, max(run.k0, end - 1), count).round().astype(int))
+    q = [np.round(pm.configuration(sim.qpos[k]), 6).tolist() for k in ticks]
+    return {"t_s": [round(float(k * dt_s), 6) for k in ticks], "q": q}
+
+
 def physics_row(
-    traj: Trajectory, reference: Reference, model: CartTable, robot: str, mode: str, row: dict
+    traj: Trajectory,
+    reference: Reference,
+    model: CartTable,
+    robot: str,
+    mode: str,
+    row: dict,
+    frames: bool = False,
 ) -> dict[str, np.ndarray]:
     """Add the multibody and physics columns of a benchmark row (``zmpbench.bench``) to
     ``row`` in place (an unstable simulation, or any failure, fails the row with the
     reason); return the series to save with the run's trajectory (each (n, 2), NaN after
     a fall): ``zmp_multibody``, ``cop`` [m], ``base_z_tilt`` (base height [m], tilt
-    [deg]) and ``force_z`` (left, right [N])."""
+    [deg]) and ``force_z`` (left, right [N]). ``frames``: also keep a few configurations
+    in the row's extras (:func:`strip_frames`, under ``frames``)."""
     from zmpbench.robots.evaluate import multibody_metrics, padded
 
     com = traj.com[:, 0, :]
@@ -183,6 +217,8 @@ def physics_row(
     row.update(multibody)
     row.update(metrics)
     row["extras"] = {**(row.get("extras") or traj.extras), **mb_extras, **extras}
+    if frames:
+        row["extras"]["frames"] = strip_frames(executed, model.dt_s)
     sim = executed.sim
     return {
         "zmp_multibody": padded(executed.body.zmp),
@@ -214,14 +250,41 @@ def check_generate_options(args: Any) -> None:
     check_robot_options(args.robot, args.joints_out, bool(args.zmp_csv))
 
 
+def physics_kick(reference: Reference, disturbances: Any) -> tuple[int, np.ndarray] | None:
+    """The kick ``generate --physics`` gives the simulated robot: the scenario's
+    ``kick@T:VX,VY`` (:mod:`zmpbench.disturbances`) as (its tick, (VX, VY) [m/s]), or
+    None without one. ScenarioError (one line, exit 2) for the disturbances that act on
+    the cart-table loop only (noise, delay, height) and for a kick after the walk."""
+    from zmpbench.plant import kick_tick
+
+    others = [kind for kind in disturbances.given if kind != "kick"]
+    if others:
+        raise ScenarioError(
+            f"--physics gives the simulated robot kicks only; remove {', '.join(others)} "
+            "(disturbances of the cart-table loop)"
+        )
+    tick = kick_tick(reference, disturbances)
+    if tick is None:
+        return None
+    if tick >= reference.n:
+        raise ScenarioError(f"the kick at {disturbances.kick_t_s:g} s is after the end of the walk")
+    return tick, np.asarray(disturbances.kick_m_s, dtype=float)
+
+
 def robot_outputs(
-    traj: Trajectory, reference: Reference, model: CartTable, out: pd.DataFrame, args: Any
+    traj: Trajectory,
+    reference: Reference,
+    model: CartTable,
+    out: pd.DataFrame,
+    args: Any,
+    kick: tuple[int, np.ndarray] | None = None,
 ) -> tuple[pd.DataFrame, str]:
     """What ``zmpbench generate --robot`` writes to ``--out`` and the line it prints: the
     pattern with its multibody ZMP (and the configurations to ``--joints-out``,
     :func:`zmpbench.robots.evaluate.write_multibody_outputs`), or with ``--physics`` the
     simulated walk (:func:`simulated_frame`) in ``args.stabilizer`` mode (default
-    ``admittance``; ``--joints-out``: the configurations it tracked)."""
+    ``admittance``; ``--joints-out``: the configurations it tracked), kicked by ``kick``
+    (:func:`physics_kick`)."""
     from zmpbench.robots.evaluate import joints_frame, write_multibody_outputs
 
     joints = args.joints_out
@@ -230,13 +293,17 @@ def robot_outputs(
         note = f", configurations in {joints}" if joints else ""
         return out, f"{args.robot}: whole-body motion in {body.seconds:.2f} s{note}"
     com = traj.com[:, 0, :]
-    executed = execute(com, reference, model, args.robot, args.stabilizer or "admittance")
+    executed = execute(com, reference, model, args.robot, args.stabilizer or "admittance", kick)
     if joints:
         joints_frame(executed.body, traj.t).to_csv(joints, index=False, float_format="%.17g")
     metrics, _ = physics_metrics(executed, reference, com)
     fell = f"fell at {metrics['fall_time_s']:.2f} s" if metrics["fell"] else "walked"
+    kicked = ""
+    if kick is not None:
+        dv = kick[1]
+        kicked = f"kicked at {kick[0] * model.dt_s:.3f} s by ({dv[0]:g}, {dv[1]:g}) m/s, "
     return simulated_frame(executed), (
-        f"{args.robot} in physics ({metrics['stabilizer']}): {fell}, "
+        f"{args.robot} in physics ({metrics['stabilizer']}): {kicked}{fell}, "
         f"{metrics['steps_completed']} steps, CoP-reference RMS "
         f"{metrics['cop_ref_rms_m'] * 1e3:.1f} mm, tilt max {metrics['tilt_max_deg']:.1f} deg, "
         f"{metrics['physics_s_per_s']:.3f} s per simulated s"
@@ -264,43 +331,3 @@ def simulated_frame(executed: Execution) -> pd.DataFrame:
         fell[sim.fall_tick :] = True
     frame["fell"] = fell
     return frame
-
-
-def largest_kick_m_s(
-    com_xy: np.ndarray,
-    reference: Reference,
-    model: CartTable,
-    robot: str,
-    t_s: float,
-    direction: tuple[float, float],
-    mode: str = "admittance",
-    max_m_s: float = 1.0,
-    resolution_m_s: float = 0.02,
-) -> tuple[float, int]:
-    """The largest CoM velocity kick [m/s] along the unit ``direction`` at ``t_s`` [s]
-    (from the start of the walk) that the robot survives in physics (:func:`simulate`'s
-    ``kick``: the cart-table kick's change of momentum), by bisection in [0, max_m_s] to
-    ``resolution_m_s``, and the number of simulations. Survived: no fall to the end of the
-    walk. The whole-body motion is built once; every trial simulates the walk again.
-    Returns max_m_s if that survives, 0 if no kick above the resolution does."""
-    from zmpbench.loop import bisect_largest
-    from zmpbench.robots.evaluate import whole_body
-
-    check_physics(robot, reference.plan, mode)
-    tick = int(math.ceil(t_s / model.dt_s - 1e-9))
-    if not 0 <= tick < reference.n:
-        end = (reference.n - 1) * model.dt_s
-        raise ScenarioError(f"a kick at {t_s} s is outside the walk (0 .. {end:g} s)")
-    unit = np.asarray(direction, dtype=float)
-    if not (np.isfinite(unit).all() and np.linalg.norm(unit) > 0):
-        raise ScenarioError(f"a kick's direction must be a non-zero vector, got {direction}")
-    unit = unit / np.linalg.norm(unit)
-    body = whole_body(com_xy, reference.plan, model, robot)
-    pm = build(body.robot)
-
-    def survives(speed: float) -> bool:
-        sim = simulate(pm, body.motion.q, model.dt_s, mode, com_xy, reference.zmp,
-                       kick=(tick, speed * unit))  # fmt: skip
-        return not sim.fell
-
-    return bisect_largest(survives, max_m_s, resolution_m_s)
