@@ -217,6 +217,12 @@ def test_capture_terminal_condition_keeps_short_horizons_bounded(model):
     assert np.abs(held.com[:, 0] - exact[:, 0]).max() < 0.2
     assert np.abs(costed.com[:, 0] - exact[:, 0]).max() < 0.2
     assert free.extras["spectral_radius"] > 1 > held.extras["spectral_radius"]
+    # once the CoM is 10 m off no back end can answer: those ticks fail without a solve,
+    # and the divergence goes on as it is (the fallback applies the last plan, then rest)
+    diverged = free.extras["solver_status"].get("diverged (no solve)", 0)
+    far = np.abs(free.com[:, 0] - ref.zmp).max(axis=1) > 10.0
+    assert 0 < diverged <= free.extras["failed_ticks"]
+    assert diverged <= far.sum() + 1  # a tick's check sees the state before its step
     assert costed.extras["spectral_radius"] < 1
 
 

@@ -79,6 +79,10 @@ KKT_TOL = (1e-9, 1e-9)
 #: jerk weights (r_jerk = 1e-3 on straight:ramped) left 715 failed ticks in 150 s of OSQP
 #: at its iteration limit; with 40, none, in 25 s (docs/methods.md#kkt-check)
 ACTIVE_SET_CHANGES = 40
+#: [m] a CoM this far from the window's first reference sample has diverged: its ticks
+#: are failed ones without a solve (every back end fails there, slowly; the run's
+#: divergence is then measured as it is, docs/methods.md#kkt-check)
+DIVERGED_M = 10.0
 
 
 class LinearMpc(OnlineGenerator):
@@ -256,6 +260,7 @@ class LinearMpc(OnlineGenerator):
         self.iterations: list[int] = []
         self.shortcut_ticks = 0
         self.rescued_ticks = 0
+        self._failing = False  # the previous tick failed: no search until one succeeds
         self._active = (np.zeros(0, int), np.zeros(0, bool))
         self._pending_Ax: np.ndarray | None = None
         self._A, self._B = self.model.A, self.model.B  # B (3, 1) broadcasts over the axes
@@ -327,7 +332,14 @@ class LinearMpc(OnlineGenerator):
         state = self.x
         p, lower, upper, Ax = self.qp_parameters(window, support)
         local = self._local_x  # the state in the QP's frame; jerks are the same in both
-        solution = self.solve_qp(p, lower, upper, Ax)
+        if np.abs(local[0]).max() > DIVERGED_M:
+            self.status["diverged (no solve)"] += 1
+            if Ax is not None:  # the back end gets the new rows with its next solve
+                self._A_dense, self._pending_Ax = None, Ax
+            solution = None
+        else:
+            solution = self.solve_qp(p, lower, upper, Ax)
+        self._failing = solution is None
         if solution is not None:
             z = solution.reshape(2, -1).T  # (M, 2)
             jerk = self._jerk_z0 @ z + self._jerk_x0 @ local  # the plan's first jerk
@@ -373,7 +385,8 @@ class LinearMpc(OnlineGenerator):
             self._A_dense = np.zeros(self.backend.A.shape)
             self._A_dense[self._coo_rows, self._coo_cols] = self._A_values
         A = self._A_dense
-        if self.shortcut:
+        search = self.shortcut and not self._failing
+        if search:
             point = kkt_point(
                 self._P_inv, q, A, lower, upper, *self._active, *KKT_TOL, ACTIVE_SET_CHANGES
             )
@@ -388,7 +401,7 @@ class LinearMpc(OnlineGenerator):
             self.iterations.append(result.iterations)
         if not result.ok:
             self._pending_Ax = self._A_dense_values()  # resend with the next solve
-            if self.shortcut and result.iterate is not None:
+            if search and result.iterate is not None:
                 # an iterate is no answer, but its active set is a guess the checked
                 # search can start from: what it accepts is the exact minimiser
                 guess = active_rows(A, lower, upper, result.iterate, self.check_tol_m)
