@@ -35,7 +35,15 @@ from zmpbench.errors import GeneratorFailure
 from zmpbench.generators.base import Generator, OnlineGenerator, has_feedback
 from zmpbench.loopmodes import DEFAULT_K_XI, LOOP_MODES, check_loop
 from zmpbench.model import CartTable
-from zmpbench.plant import DcmLaw, Lipm, LoopRecord, LoopState, close_loop, kick_tick
+from zmpbench.plant import (
+    DcmLaw,
+    Lipm,
+    LoopRecord,
+    LoopState,
+    close_loop,
+    kick_tick,
+    projector_for,
+)
 from zmpbench.reference import Reference
 from zmpbench.runner import OnlineTicks, RunState, check_tick, isolated, model_for, run
 from zmpbench.trajectory import Trajectory
@@ -223,7 +231,10 @@ def _feedback(
             return np.asarray(zmp, dtype=float), np.asarray(plan, dtype=float)
 
         plant = Lipm.of(model, disturbances.height_m)
-        record, _ = close_loop(reference, plant, reference.x0, controller, disturbances, seed)
+        projector = projector_for(reference, generator)  # a generator's own feet, if any
+        record, _ = close_loop(
+            reference, plant, reference.x0, controller, disturbances, seed, projector=projector
+        )
         series = _series(record, reference.n)
         state.com = series.pop("com")
         state.step_s = step_ns[: len(record.rows)] * 1e-9

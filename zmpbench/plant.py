@@ -126,6 +126,33 @@ class SupportProjector:
         return _project(self._edges[self._index[k]], x, y)
 
 
+class ChosenSupportProjector:
+    """The projection onto the support polygon of the feet a generator placed itself (a
+    generator with ``places_footsteps``, e.g. ``mpc-stepping``): at tick k, after the
+    generator's call of tick k, ``generator.support_polygon(k)`` (CCW vertices of the
+    feet in contact at k, all landed); each polygon's edges prepared once per array."""
+
+    def __init__(self, generator) -> None:
+        self._polygon_at = generator.support_polygon
+        self._polygon: np.ndarray | None = None
+        self._edges: list = []
+
+    def project(self, k: int, x: float, y: float) -> tuple[float, float, bool]:
+        """As :meth:`SupportProjector.project`, onto the generator's chosen feet."""
+        polygon = self._polygon_at(k)
+        if polygon is not self._polygon:  # held, so its identity is never reused
+            self._polygon, self._edges = polygon, _edges(polygon)
+        return _project(self._edges, x, y)
+
+
+def projector_for(reference: Reference, generator=None):
+    """The projector of a loop: onto the feet ``generator`` placed where it places its own
+    footsteps (``places_footsteps``), else onto the reference's polygons."""
+    if generator is not None and getattr(generator, "places_footsteps", False):
+        return ChosenSupportProjector(generator)
+    return projector_of(reference)
+
+
 def projector_of(reference: Reference) -> SupportProjector:
     """The reference's :class:`SupportProjector`, prepared once per reference object (its
     polygons do not change) and kept on it: every loop of a bisection shares it."""
@@ -219,6 +246,7 @@ def close_loop(
     start: LoopState | None = None,
     stop_at: int | None = None,
     guide: Guide | None = None,
+    projector=None,
 ) -> tuple[LoopRecord, LoopState]:
     """Run the loop from tick 0 (``x0`` (3, 2) the plant's initial state) or from
     ``start``, up to the end or to ``stop_at``: per tick, the kick, the measurement (delay,
@@ -230,7 +258,8 @@ def close_loop(
     guide : the undisturbed loop to stop against (a push bisection's trials,
     :class:`Guide`): after the kick's tick the loop stops as a fall where the plant's CoM
     strays beyond ``guide.stray_m`` from it, and as recovered (``recovered_index``) where
-    its CoM and velocity are back within ``guide.recovered`` of it.
+    its CoM and velocity are back within ``guide.recovered`` of it. projector : where the
+    applied ZMP is held (:func:`projector_for`; default the reference's polygons).
     """
     n = reference.n
     ch, sh, wp = plant.transition()
@@ -246,7 +275,7 @@ def close_loop(
     if law is not None:
         c_plan, p_plan, xi_plan = law.arrays()
         w, gain = law.w, law.gain
-    project = projector_of(reference).project
+    project = (projector or projector_of(reference)).project
     if start is None:
         record = LoopRecord([], [], [])
         cx, cy = float(x0[0, 0]), float(x0[0, 1])

@@ -33,7 +33,16 @@ from zmpbench.loop import (
     bisect_largest,
 )
 from zmpbench.plans import FootstepPlan
-from zmpbench.plant import FALL_M, DcmLaw, Guide, Lipm, LoopState, close_loop, kick_tick
+from zmpbench.plant import (
+    FALL_M,
+    DcmLaw,
+    Guide,
+    Lipm,
+    LoopState,
+    close_loop,
+    kick_tick,
+    projector_for,
+)
 from zmpbench.reference import Reference
 from zmpbench.runner import OnlineTicks, check_tick, run
 
@@ -311,8 +320,10 @@ class FeedbackKicks(Kicks):
             return np.asarray(zmp, dtype=float), np.asarray(plan, dtype=float)
 
         x0 = self.reference.x0
+        projector = projector_for(self.reference, generator)  # a generator's own feet
         return close_loop(
-            self.reference, self.plant, x0, command, disturbances, 0, start, stop_at, guide
+            self.reference, self.plant, x0, command, disturbances, 0, start, stop_at, guide,
+            projector,
         )
 
 

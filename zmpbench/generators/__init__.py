@@ -14,6 +14,7 @@ BUILT_IN: dict[str, str] = {
     "pzcsa-dc": "zmpbench.generators.pzcsa_dc:PzcsaDc",
     "pzcsa-lpf": "zmpbench.generators.pzcsa_lpf:PzcsaLpf",
     "mpc": "zmpbench.generators.mpc:LinearMpc",
+    "mpc-stepping": "zmpbench.generators.mpc_stepping:MpcStepping",
     "dcm-vrp": "zmpbench.generators.dcm_vrp:DcmVrp",
     "drake-zmp": "zmpbench.generators.drake_zmp:DrakeZmp",
     "drake-zmp-receding": "zmpbench.generators.drake_zmp:DrakeZmpReceding",

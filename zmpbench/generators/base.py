@@ -114,6 +114,12 @@ class Generator(abc.ABC):
     receives: frozenset[str] = frozenset()
     #: the inputs this kind of generator may receive
     _allowed_inputs: ClassVar[frozenset[str]] = INPUTS
+    #: True for a generator that places its own footsteps (``mpc-stepping``): it has
+    #: ``support_polygon(k)``, the CCW vertices (v, 2) [m] of the feet it has put in
+    #: contact at tick k (called after its call of tick k), and in the closed loop's
+    #: feedback mode the plant holds the applied ZMP in those feet instead of the
+    #: reference's (docs/methods.md#mpc-stepping)
+    places_footsteps: ClassVar[bool] = False
     #: the registry id this instance was made under (set by ``zmpbench.make``; "" otherwise)
     id: str = ""
 

@@ -1,0 +1,446 @@
+"""Linear MPC that places the next footsteps (after Herdt, Diedam, Wieber, Dimitrov,
+Mombaur and Diehl, "Online walking motion generation with automatic footstep placement",
+Advanced Robotics 2010), re-solved every tick (docs/methods.md#mpc-stepping).
+
+The prediction, the stage cost and the Riccati terminal cost are those of ``mpc``
+(:mod:`zmpbench.generators.mpc_prediction`, jerk term "jerk", no velocity term); the
+decision variables are the predicted ZMPs z (both axes) and the offsets d_i = f_i - f_i^plan
+of the footsteps that land inside the horizon from their planned positions. The foot in
+contact, and every foot that has landed, is fixed; the yaws are the plan's, fixed in
+advance, so that every row below is linear in (z, d):
+
+    min  J_mpc(z; r + W d) + q_step/2 sum_i |d_i|^2
+    s.t. G_j (z_j - O_j d) <= g_j      ZMP of sample j in the polygon of its feet
+         b_lo <= R_p^T (d_i - d_p) + R_p^T (f_i^plan - f_p^plan) <= b_hi    reachability
+
+where r is the reference window (the plan's reference ZMP), W (M, F) the convex weights
+of each sample's reference ZMP on its free feet (:mod:`zmpbench.generators.
+stepping_timeline`): the reference moves with the feet it rests on, so undisturbed the
+planned footsteps are the minimiser (d = 0). (G_j, g_j) is the foot's rectangle in single
+support; in a double support whose feet have both landed the hull of the two chosen feet;
+otherwise the Minkowski combination w_a P_a + w_b P_b of the two rectangles with the
+reference's weights, which lies inside their hull wherever the feet land (a conservative,
+linear stand-in for the hull). The box is in the frame of the foot p the step lands
+beside: |x| <= forward_m, and toward the step's own side lateral_min_m to lateral_max_m.
+
+Every answer satisfies the QP's optimality conditions: an active-set iteration
+(:func:`zmpbench.qp_check.kkt_point`) from the previous tick's active set, then from the
+empty one, returns only checked points; where it does not converge a qpsolvers back end
+solves and its answer is accepted only through the same check. A tick with no checked
+answer applies the previous plan (``failed_ticks``). The chosen footsteps are in the
+extras (``footsteps``); in the closed loop the plant's ZMP is held in the chosen feet
+(``places_footsteps``, :meth:`MpcStepping.support_polygon`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import replace
+from types import SimpleNamespace
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.linalg import cho_factor, cho_solve
+
+from zmpbench.errors import GeneratorFailure, ParameterError
+from zmpbench.generators.base import OnlineGenerator
+from zmpbench.generators.mpc_prediction import (
+    closed_loop_spectral_radius,
+    horizon_intervals,
+    mpc_matrices_direct,
+    riccati_cost,
+)
+from zmpbench.generators.stepping_timeline import (
+    box_violations,
+    halfplanes,
+    rotation,
+    shifted,
+    support_polygon,
+    timeline,
+)
+from zmpbench.geometry import MAX_EDGES
+from zmpbench.model import CartTable
+from zmpbench.params import check_non_negative, check_positive, ticks_per
+from zmpbench.plans import FootstepPlan
+from zmpbench.qp import check_solver, solver_options
+from zmpbench.qp_check import active_rows, kkt_point
+
+#: (primal, dual) tolerances of the optimality check, as ``mpc``'s
+KKT_TOL = (1e-9, 1e-9)
+
+
+class MpcStepping(OnlineGenerator):
+    """Linear MPC with footstep placement (Herdt 2010): the next footsteps are variables.
+
+    Parameters
+    ----------
+    mpc_dt_s : prediction period Tm [s] {> 0, a multiple of the control period}.
+    horizon : prediction steps N; at least one step of the plan long {integer > 0}.
+    q_zmp : weight of ZMP tracking {> 0}.
+    r_jerk : weight of the jerk {> 0}.
+    q_step : weight [1/m^2, relative to q_zmp] of the pull of each chosen footstep toward
+        the planned one {> 0}.
+    forward_m : reach [m] of a step along the heading of the foot it lands beside, either
+        way {> 0}.
+    lateral_min_m, lateral_max_m : reach [m] of a step across that foot, toward its own
+        side {0 <= min < max}.
+    solver : the qpsolvers back end solving a tick the active-set iteration does not
+        settle (its answer is checked the same way) {a qpsolvers solver name}.
+    max_changes : active-set changes the iteration may make per tick {integer > 0}.
+    check_tol_m : how far [m] a back end's answer may lie from the checked point
+        {> 0}.
+    """
+
+    receives = frozenset({"plan", "state"})
+    #: the closed loop holds the plant's ZMP in this generator's chosen feet
+    places_footsteps = True
+
+    def __init__(
+        self,
+        mpc_dt_s: float = 0.1,
+        horizon: int = 16,
+        q_zmp: float = 1.0,
+        r_jerk: float = 1e-8,
+        q_step: float = 10.0,
+        forward_m: float = 0.5,
+        lateral_min_m: float = 0.15,
+        lateral_max_m: float = 0.4,
+        solver: str = "osqp",
+        max_changes: int = 40,
+        check_tol_m: float = 1e-3,
+    ) -> None:
+        super().__init__()
+        check_positive("mpc_dt_s", mpc_dt_s)
+        check_positive("horizon", horizon, integer=True)
+        check_positive("q_zmp", q_zmp)
+        check_positive("r_jerk", r_jerk)
+        check_positive("q_step", q_step)
+        check_positive("forward_m", forward_m)
+        check_non_negative("lateral_min_m", lateral_min_m)
+        check_positive("lateral_max_m", lateral_max_m)
+        if lateral_max_m <= lateral_min_m:
+            raise ParameterError(
+                f"lateral_max_m={lateral_max_m} must exceed lateral_min_m={lateral_min_m}"
+            )
+        check_solver("solver", solver)
+        check_positive("max_changes", max_changes, integer=True)
+        check_positive("check_tol_m", check_tol_m)
+        self.mpc_dt_s = mpc_dt_s
+        self.horizon = int(horizon)
+        self.q_zmp = q_zmp
+        self.r_jerk = r_jerk
+        self.q_step = q_step
+        self.forward_m = forward_m
+        self.lateral_min_m = lateral_min_m
+        self.lateral_max_m = lateral_max_m
+        self.solver = solver
+        self.max_changes = int(max_changes)
+        self.check_tol_m = check_tol_m
+
+    def preview(self, model: CartTable) -> int:
+        """horizon * mpc_dt_s / dt_s samples."""
+        return self.horizon * ticks_per("mpc_dt_s", self.mpc_dt_s, model)
+
+    def setup(self, model: CartTable) -> None:
+        super().setup(model)
+        ratio = ticks_per("mpc_dt_s", self.mpc_dt_s, model)
+        intervals = horizon_intervals(model.dt_s, ratio, self.horizon)
+        S = riccati_cost(model, self.mpc_dt_s, self.q_zmp, self.r_jerk, 0.0)
+        self.mats = mats = mpc_matrices_direct(
+            model, intervals, self.q_zmp, self.r_jerk, 0.0, "jerk", S
+        )
+        M = self.M = len(intervals)
+        self.sample_index = np.rint(np.cumsum(intervals) / model.dt_s).astype(int)
+        self.interval_start = np.r_[0, self.sample_index[:-1]]
+        self.H1 = mats.hessian[:M, :M]
+        self.H1_inv = cho_solve(cho_factor(self.H1), np.eye(M))
+        self.G_r = mats.gradient_map[:M, 6 : 6 + M]  # d^2 J / dz dr, per axis
+        self.R_rr, self.R_rx = reference_blocks(mats, self.q_zmp, S)
+        self.spectral_radius = closed_loop_spectral_radius(
+            SimpleNamespace(mats=mats, terminal="riccati"), model
+        )
+
+    def reset(self, x0: np.ndarray, zmp0: np.ndarray) -> None:
+        self.x = np.asarray(x0, dtype=float).copy()
+        self.u_prev = np.zeros(2)
+        self.k = 0
+        self.offsets = np.zeros((0, 2))  # per slot: chosen minus planned [m]
+        self._plan: FootstepPlan | None = None
+        self._solved: tuple[np.ndarray, np.ndarray] | None = None
+        self.plan_age = 0
+        self._active = (np.zeros(0, int), np.zeros(0, bool))
+        self._polygons: dict = {}
+        self.status: Counter[str] = Counter()
+        self.failed_ticks = 0
+
+    # -- the plan ----------------------------------------------------------------------
+    def _set_plan(self, plan: FootstepPlan) -> None:
+        """Take a (new) plan: its timeline, checked against the box and the horizon."""
+        bad = box_violations(plan, self.forward_m, self.lateral_min_m, self.lateral_max_m)
+        if bad:
+            raise ParameterError(
+                f"the reachability box (forward_m={self.forward_m:g}, lateral_min_m="
+                f"{self.lateral_min_m:g}, lateral_max_m={self.lateral_max_m:g}) excludes the "
+                f"planned footsteps: {bad[0]}; widen forward_m, lateral_min_m or lateral_max_m"
+            )
+        longest = max(s.single_support_s + s.double_support_s for s in plan.steps)
+        if self.horizon * self.mpc_dt_s < longest - 1e-9:
+            need = math.ceil(longest / self.mpc_dt_s - 1e-9)
+            raise ParameterError(
+                f"horizon={self.horizon} ({self.horizon * self.mpc_dt_s:g} s) is shorter than "
+                f"one step of the plan ({longest:g} s): give horizon={need} or more"
+            )
+        self._plan = plan
+        self.timeline = timeline(plan, self.model.dt_s)
+        kept = self.offsets[: len(self.timeline.placements)]
+        self.offsets = np.zeros((len(self.timeline.placements), 2))
+        self.offsets[: len(kept)] = kept
+
+    def placement(self, slot: int):
+        """The chosen placement of a slot (planned + its offset so far)."""
+        foot = self.timeline.placements[slot]
+        offset = self.offsets[slot]
+        return foot if not offset.any() else shifted(foot, offset)
+
+    def support_polygon(self, k: int) -> np.ndarray:
+        """CCW vertices (v, 2) [m] of the support polygon of tick k on the chosen feet
+        (each foot of tick k has landed: the hull of those in contact)."""
+        tl = self.timeline
+        slots = tuple(int(s) for s in tl.feet[min(k, tl.n - 1)] if s >= 0)
+        return self._polygon(slots, (1.0,) * len(slots), exact=True)[0]
+
+    def _polygon(self, slots: tuple, weights: tuple, exact: bool, free: frozenset = frozenset()):
+        """(vertices (v, 2), G (MAX_EDGES, 2), g (MAX_EDGES,)) of the polygon of ``slots``
+        (:func:`zmpbench.generators.stepping_timeline.support_polygon`), the free slots at
+        their planned placement, the others at their chosen one; cached."""
+        feet = tuple(self.timeline.placements[s] if s in free else self.placement(s) for s in slots)
+        key = (feet, weights if not exact else None, exact)
+        out = self._polygons.get(key)
+        if out is None:
+            plan = self._plan
+            vertices = support_polygon(
+                list(feet), weights, plan.foot_length_m, plan.foot_width_m, exact
+            )
+            out = (vertices, *halfplanes(vertices))
+            if len(self._polygons) > 512:
+                self._polygons.clear()
+            self._polygons[key] = out
+        return out
+
+    # -- one tick ------------------------------------------------------------------------
+    def step(
+        self,
+        window: np.ndarray,
+        plan: FootstepPlan | None = None,
+        state: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """One tick; with ``state`` (3, 2) the measured CoM state (feedback mode), which
+        returns the plan for tick k and the ZMP command (2,) over tick k."""
+        if plan is None:
+            raise GeneratorFailure("mpc-stepping needs the footstep plan (a ZMP CSV has none)")
+        if plan is not self._plan:
+            self._set_plan(plan)
+        previous = self.x
+        if state is not None:
+            self.x = np.array(state, dtype=float)
+        state = self.x
+        origin = window[0]
+        local = state.copy()
+        local[0] -= origin
+        qp = self.qp(window, origin, local)
+        x = self.solve(*qp[:6])
+        if x is not None:
+            M, F = self.M, len(qp[6])
+            z = x[: 2 * M].reshape(2, M).T
+            d = x[2 * M :].reshape(2, F).T
+            self.offsets[qp[6]] = d
+            jerk = self.mats.jerk_z[0] @ z + self.mats.jerk_x[0] @ local
+            self._solved = (z, local)
+            self.plan_age = 0
+        else:
+            self.failed_ticks += 1
+            jerk = self.fallback_jerk()
+        self.plan_age += 1
+        self.k += 1
+        self.x = self.model.A @ state + self.model.B * jerk
+        self.u_prev = jerk
+        if previous is state:  # open loop
+            return state, None
+        return previous, self.x[0] - self.x[2] / self.model.omega2
+
+    def qp(self, window: np.ndarray, origin: np.ndarray, local: np.ndarray):
+        """(P, P^-1, q, A, lower, upper, free slots) of this tick's QP in the frame at
+        ``origin`` (variables [z_x (M), z_y (M), d_x (F), d_y (F)])."""
+        tl, M, k = self.timeline, self.M, self.k
+        ticks = np.minimum(k + self.sample_index, tl.n - 1)
+        feet, weights = tl.feet[ticks], tl.weights[ticks]
+        on = feet >= 0
+        is_free = on & (tl.landing[feet] > k)
+        free = np.unique(feet[is_free])
+        F = len(free)
+        column = np.full(len(tl.placements), -1)
+        column[free] = np.arange(F)
+        W = np.zeros((M, F))
+        j_free = np.nonzero(is_free)
+        np.add.at(W, (j_free[0], column[feet[is_free]]), weights[is_free])
+        fixed = (on & ~is_free)[:, :, None] * weights[:, :, None] * self.offsets[feet]
+        r = window[self.sample_index] - origin + fixed.sum(axis=1)
+        n = 2 * M + 2 * F
+        P, P_inv = np.zeros((n, n)), np.zeros((n, n))
+        coupling = self.G_r @ W
+        feet_block = W.T @ self.R_rr @ W + self.q_step * np.eye(F)
+        # the axes decouple in the cost: per axis [[H1, C], [C^T, D]]^-1 by its Schur
+        # complement on the precomputed H1^-1 (a dense inverse per tick costs 10x more)
+        K = self.H1_inv @ coupling
+        schur_inv = np.linalg.inv(feet_block - coupling.T @ K) if F else np.zeros((0, 0))
+        KS = K @ schur_inv
+        inv_zz, inv_zd = self.H1_inv + KS @ K.T, -KS
+        p = np.concatenate(
+            [local.ravel(order="F"), r.ravel(order="F"), self.u_prev, np.zeros(2 * M)]
+        )
+        q = np.zeros(n)
+        q[: 2 * M] = self.mats.gradient_map @ p
+        for axis in range(2):
+            z, d = slice(axis * M, (axis + 1) * M), slice(2 * M + axis * F, 2 * M + (axis + 1) * F)
+            P[z, z] = self.H1
+            P[z, d] = coupling
+            P[d, z] = coupling.T
+            P[d, d] = feet_block
+            P_inv[z, z], P_inv[z, d], P_inv[d, z], P_inv[d, d] = (
+                inv_zz,
+                inv_zd,
+                inv_zd.T,
+                schur_inv,
+            )
+            q[d] = W.T @ (self.R_rr @ r[:, axis] + self.R_rx @ local[:, axis])
+        A = np.zeros((M * MAX_EDGES + 4 * F, n))
+        lower = np.full(A.shape[0], -np.inf)
+        upper = np.ones(A.shape[0])
+        free_set = frozenset(free.tolist())
+        G, g = np.empty((M, MAX_EDGES, 2)), np.empty((M, MAX_EDGES))
+        exact_of = (~is_free.any(axis=1)).tolist()
+        rounded = weights.round(12).tolist()
+        for j, (a, b), (wa, wb) in zip(range(M), feet.tolist(), rounded, strict=True):
+            slots, ws = ((a,), (wa,)) if b < 0 else ((a, b), (wa, wb))
+            _, G[j], g[j] = self._polygon(slots, ws, exact_of[j], free_set)
+        n_poly = M * MAX_EDGES
+        rows, samples = np.arange(n_poly), np.repeat(np.arange(M), MAX_EDGES)
+        A[rows, samples], A[rows, M + samples] = G[:, :, 0].ravel(), G[:, :, 1].ravel()
+        A[:n_poly, 2 * M : 2 * M + F] = -(G[:, :, :1] * W[:, None, :]).reshape(n_poly, F)
+        A[:n_poly, 2 * M + F :] = -(G[:, :, 1:] * W[:, None, :]).reshape(n_poly, F)
+        upper[:n_poly] = (g - G @ origin).ravel()
+        row = M * MAX_EDGES
+        for i, slot in enumerate(free.tolist()):
+            prev = int(tl.previous[slot])
+            R = rotation(tl.placements[prev].yaw)
+            nominal = R.T @ (tl.placements[slot].xy - tl.placements[prev].xy)
+            side = tl.side[slot]
+            across = (self.lateral_min_m, self.lateral_max_m)
+            if side < 0:  # a right foot lands to the right of the left one
+                across = (-self.lateral_max_m, -self.lateral_min_m)
+            lo, hi = np.array([-self.forward_m, across[0]]), np.array([self.forward_m, across[1]])
+            shift = nominal.copy()
+            if column[prev] >= 0:
+                for axis in range(2):
+                    A[row : row + 2, 2 * M + axis * F + column[prev]] = -R.T[:, axis]
+            else:  # a landed foot: its offset is a constant
+                shift -= R.T @ self.offsets[prev]
+            for axis in range(2):
+                A[row : row + 2, 2 * M + axis * F + i] = R.T[:, axis]
+            lower[row : row + 2], upper[row : row + 2] = lo - shift, hi - shift
+            row += 2
+        A, lower, upper = A[:row], lower[:row], upper[:row]
+        return P, P_inv, q, A, lower, upper, free
+
+    def solve(self, P, P_inv, q, A, lower, upper) -> np.ndarray | None:
+        """The checked minimiser, or None (a failed tick)."""
+        m = A.shape[0]
+        guess = self._active
+        keep = guess[0] < m
+        for active in ((guess[0][keep], guess[1][keep]), (np.zeros(0, int), np.zeros(0, bool))):
+            point = kkt_point(P_inv, q, A, lower, upper, *active, *KKT_TOL, self.max_changes)
+            if point is not None:
+                self.status["active set"] += 1
+                self._active = (point.active, point.upper)
+                return point.x
+        import qpsolvers
+
+        box = np.isfinite(lower)
+        G = sp.csc_matrix(np.vstack([A, -A[box]]))
+        h = np.concatenate([upper, -lower[box]])
+        options = solver_options(self.solver, 1e-9, 20000)
+        if self.solver == "osqp":
+            options["polishing"] = True  # an exact active-set point where OSQP finds one
+        try:
+            problem = qpsolvers.Problem(sp.csc_matrix(P), q, G, h)
+            found = qpsolvers.solve_problem(problem, solver=self.solver, **options)
+            x = found.x if found.found else None
+        except Exception:  # a back end's error is a failed tick
+            x = None
+        if x is None or not np.all(np.isfinite(x)):
+            self.status["solver failed"] += 1
+            return None
+        rows = active_rows(A, lower, upper, x, self.check_tol_m)
+        point = kkt_point(P_inv, q, A, lower, upper, *rows, *KKT_TOL, 4)
+        if point is None or np.abs(point.x - x).max() > self.check_tol_m:
+            self.status["failed optimality check"] += 1
+            return None
+        self.status["solver"] += 1
+        self._active = (point.active, point.upper)
+        return point.x
+
+    def fallback_jerk(self) -> np.ndarray:
+        """The last successful plan's jerk (2,) at the current tick; zero past its end."""
+        if self._solved is None or self.plan_age >= self.sample_index[-1]:
+            return np.zeros(2)
+        z, state = self._solved
+        slot = int(np.searchsorted(self.interval_start, self.plan_age, side="right")) - 1
+        return self.mats.jerk_z[slot] @ z + self.mats.jerk_x[slot] @ state
+
+    def chosen_plan(self) -> FootstepPlan | None:
+        """The plan with its footsteps where this generator placed them (None before a
+        plan)."""
+        if self._plan is None:
+            return None
+        steps = tuple(
+            replace(s, foot=self.placement(2 + i)) for i, s in enumerate(self._plan.steps)
+        )
+        return replace(self._plan, steps=steps)
+
+    @property
+    def extras(self) -> dict:
+        out = {
+            "failed_ticks": getattr(self, "failed_ticks", 0),
+            "solver_status": dict(getattr(self, "status", {})),
+            "spectral_radius": getattr(self, "spectral_radius", float("nan")),
+        }
+        chosen = self.chosen_plan() if hasattr(self, "_plan") else None
+        if chosen is not None:
+            planned = np.array([s.foot.xy for s in self._plan.steps])
+            xy = np.array([s.foot.xy for s in chosen.steps])
+            out["footsteps"] = xy.round(12).tolist()
+            out["footstep_shift_max_m"] = float(np.linalg.norm(xy - planned, axis=1).max())
+        return out
+
+
+def reference_blocks(mats, q_zmp: float, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R_rr (M, M), R_rx (M, 3)): the blocks of the MPC cost in the reference r that the
+    condensed matrices leave out, per axis: J = ... + 1/2 r^T R_rr r + r^T R_rx x0.
+
+    The stage cost q_zmp/2 tau_j/Tm (z_j - r_j)^2 gives diag(q_zmp tau_j/Tm); the terminal
+    cost 1/2 e^T S e with e = x_N - [r_{M-1}, 0, 0] gives S_00 on r_{M-1}^2 and
+    -S_0. Phi_x on r_{M-1} x0, where x_N = Phi_x x0 + Phi_z z (the prediction's state at
+    the horizon's end, rebuilt from the planned jerks)."""
+    intervals = mats.intervals
+    M, Tm = len(intervals), float(intervals.max())
+    Phi_x = np.eye(3)
+    for j, tau in enumerate(intervals):
+        A = np.array([[1, tau, tau * tau / 2], [0, 1, tau], [0, 0, 1]])
+        B = np.array([tau**3 / 6, tau**2 / 2, tau])
+        Phi_x = A @ Phi_x + np.outer(B, mats.jerk_x[j])
+    R_rr = np.diag(q_zmp * intervals / Tm)
+    R_rr[M - 1, M - 1] += S[0, 0]
+    R_rx = np.zeros((M, 3))
+    R_rx[M - 1] = -S[0] @ Phi_x
+    return R_rr, R_rx
