@@ -129,6 +129,11 @@ def summary(metrics: pd.Series) -> str:
     support = mm("support_violation_max_m")
     if support == "n/a":
         support = "n/a (no support polygons)"
+    if finite("support_violation_chosen_max_m") is not None:  # it placed its own feet
+        support += (
+            f" of the planned feet, {mm('support_violation_chosen_max_m')} of the feet it "
+            f"chose (moved up to {mm('footstep_shift_max_m')})"
+        )
     tick = finite("step_us_median")
     per_tick = (
         f"{tick:.3g} us" if tick is not None else f"n/a (offline, {metrics['compute_ms']:.3g} ms)"

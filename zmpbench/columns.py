@@ -27,6 +27,9 @@ COLUMNS: dict[str, str] = {
     "com_rms_m": "float64",
     "com_max_m": "float64",
     "support_violation_max_m": "float64",
+    # a generator that places its own footsteps (mpc-stepping): against its chosen feet
+    "support_violation_chosen_max_m": "float64",
+    "footstep_shift_max_m": "float64",
     "robot": "string",
     "design_com_height_m": "float64",
     "zmp_multibody_rms_m": "float64",

@@ -75,6 +75,9 @@ def generate(args: argparse.Namespace, params: dict) -> bool:
     if reason:
         raise GeneratorUnavailable(f"generator {args.generator!r} cannot run here: {reason}")
     generator = make(args.generator, **params)
+    steps_out = footsteps_file(args.out) if getattr(generator, "places_footsteps", False) else None
+    if steps_out is not None:
+        check_output_file(steps_out, "--out (its footsteps file)")
     check_loop(reference, loop, disturbances, generator, args.generator)
     check_inputs(args.generator, generator, reference, model)
     undisturbed = make(args.generator, **params) if loop == "feedback" else None
@@ -102,6 +105,11 @@ def generate(args: argparse.Namespace, params: dict) -> bool:
         print(note)
     write_or_keep(lambda to: out.to_csv(to, index=False, float_format="%.10g"), args.out, "--out")
     print(f"wrote {len(out)} samples to {args.out}")
+    if steps_out is not None and "footsteps" in traj.extras:
+        table = footsteps_frame(reference, traj.extras["footsteps"])
+        write = lambda to: table.to_csv(to, index=False, float_format="%.10g")  # noqa: E731
+        write_or_keep(write, steps_out, "--out (its footsteps file)")
+        print(f"wrote the {len(table)} footsteps it chose to {steps_out}")
     print(summary(evaluate(traj, reference, model)))
     if args.plot:
         others = []
@@ -115,3 +123,24 @@ def generate(args: argparse.Namespace, params: dict) -> bool:
         write_or_keep(draw, args.plot, "--plot")
         print(f"figure: {args.plot}")
     return True
+
+
+def footsteps_file(out: str | Path) -> Path:
+    """Where ``generate`` writes the footsteps a generator chose beside ``--out FILE``:
+    FILE with the suffix ``.footsteps.csv`` (``walk.csv`` -> ``walk.footsteps.csv``)."""
+    out = Path(out)
+    return out.with_name(f"{out.stem}.footsteps.csv")
+
+
+def footsteps_frame(reference, footsteps: list):
+    """The footsteps table: step (1-based), foot (left/right), x_plan, y_plan, yaw [m,
+    rad] as planned and x, y [m] where the generator placed them."""
+    import pandas as pd
+
+    plan = reference.plan
+    moving = plan.first_swing
+    rows = []
+    for i, (step, (x, y)) in enumerate(zip(plan.steps, footsteps, strict=True), start=1):
+        rows.append((i, moving, step.foot.x, step.foot.y, step.foot.yaw, x, y))
+        moving = "right" if moving == "left" else "left"
+    return pd.DataFrame(rows, columns=["step", "foot", "x_plan", "y_plan", "yaw", "x", "y"])

@@ -7,6 +7,9 @@
 * consistency gap: |c'' - D2c/T^2| / w^2 [m of ZMP];
 * CoM error: emitted c against the exact solution on the same reference;
 * support violation: distance of the realized ZMP outside the active support polygon;
+  for a generator that places its own footsteps (``mpc-stepping``) also against the
+  polygons of the footsteps it chose (``support_violation_chosen_max_m``), with the
+  largest distance of a chosen footstep from the planned one (``footstep_shift_max_m``);
 * start offset: distance of the emitted initial CoM from the initial state the scenario
   gives (a generator that ignores a perturbed start shows it here);
 * effort: RMS of the CoM jerk and max of the CoM acceleration (2-D norms), both taken
@@ -132,6 +135,43 @@ def support_violation(reference: Reference, zmp: np.ndarray, index: np.ndarray) 
     return out
 
 
+def chosen_reference(reference: Reference, footsteps: list) -> Reference | None:
+    """The reference of ``reference``'s plan with its footsteps moved to ``footsteps``
+    ((steps, 2) [m], where a generator that places its own footsteps put them, its
+    extras' ``footsteps``), yaws and timing kept; None without a plan or for a count that
+    differs from the plan's."""
+    from dataclasses import replace
+
+    from zmpbench.plans import Foot, build_reference
+
+    plan = reference.plan
+    if plan is None or len(footsteps) != len(plan.steps):
+        return None
+    steps = tuple(
+        replace(s, foot=Foot(float(x), float(y), s.foot.yaw))
+        for s, (x, y) in zip(plan.steps, footsteps, strict=True)
+    )
+    chosen = replace(plan, steps=steps)
+    return build_reference(chosen, reference.dt_s, reference.convention or "ramped", "chosen")
+
+
+def chosen_violation(traj: Trajectory, reference: Reference, zmp: np.ndarray, index) -> dict:
+    """``support_violation_chosen_max_m``: the distance of ``zmp`` (at sample ``index``)
+    outside the support polygons of the footsteps the generator chose (its extras'
+    ``footsteps``), and ``footstep_shift_max_m``; {} for a generator that places none."""
+    footsteps = traj.extras.get("footsteps")
+    chosen = chosen_reference(reference, footsteps) if footsteps is not None else None
+    if chosen is None or chosen.n != reference.n:
+        return {}
+    planned = np.array([s.foot.xy for s in reference.plan.steps])
+    return {
+        "support_violation_chosen_max_m": float(support_violation(chosen, zmp, index).max()),
+        "footstep_shift_max_m": float(
+            np.linalg.norm(np.asarray(footsteps, dtype=float) - planned, axis=1).max()
+        ),
+    }
+
+
 def _stats(prefix: str, err: np.ndarray, out: dict) -> None:
     """RMS and max of an (m, 2) error per axis and of its 2-D norm."""
     norm = np.linalg.norm(err, axis=1)
@@ -160,8 +200,10 @@ def trajectory_metrics(
         _stats("com", c - exact_com[:, 0, :], out)
     out["start_offset_m"] = float(np.linalg.norm(traj.com[0, 0] - reference.x0[0]))
     if reference.polygon_index is not None:
-        viol = support_violation(reference, realized, np.arange(1, reference.n - 1))
+        index = np.arange(1, reference.n - 1)
+        viol = support_violation(reference, realized, index)
         out["support_violation_max_m"] = float(viol.max())
+        out.update(chosen_violation(traj, reference, realized, index))
     out.update(effort_metrics(model, c))
     out.update(repeated_timing([timing_metrics(traj, reference.n * model.dt_s)]))
     return out
@@ -203,6 +245,7 @@ def closed_loop_metrics(
         _stats("zmp_realized", reference.zmp[:m] - applied, out)
         index = np.arange(m)
         out["support_violation_max_m"] = float(support_violation(reference, applied, index).max())
+        out.update(chosen_violation(traj, reference, applied, index))
         dcm = traj.com[:m, 0] + traj.com[:m, 1] / omega
         out["dcm_outside_max_m"] = float(support_violation(reference, dcm, index).max())
     if traj.loop_s is not None and len(traj.loop_s):
