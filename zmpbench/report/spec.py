@@ -32,7 +32,7 @@ model-error    (none)
 mechanisms     subject*, compensated*, servo, baseline
 effort         baseline
 sigma-sweep    sweep*, baseline
-push-recovery  subject, baseline
+push-recovery  subject, baseline, stepping
 noise-delay    (none)
 =============  ===================================================================
 
@@ -49,6 +49,9 @@ The keys (generator ids are checked against the registry):
   generator whose saved runs its figures draw first; in ``push-recovery`` the
   constraint-aware MPC whose claim (Wieber 2006) is checked in feedback mode against
   the ``baseline``, the preview control.
+- ``stepping`` (generator id): in ``push-recovery`` the generator that places its own
+  footsteps (Herdt 2010), whose largest kicks in feedback mode are compared with the
+  best of every fixed-footstep method in any mode.
 - ``compensated`` (generator id): the subject's compensated variant, compared with it
   (``paper``: prose and Fig. 5; ``preview-sweep``: prose; ``multibody``: the two-stage
   correction, whose gain over the subject is shown; ``physics``: compared apart from the
@@ -120,6 +123,8 @@ class ReportSpec:
     subject: str | None = None
     #: the subject's compensated variant, compared with it
     compensated: str | None = None
+    #: a generator that places its own footsteps, compared with every fixed-footstep one
+    stepping: str | None = None
     #: an ablation of the compensation, quoted alongside
     ablation: str | None = None
     #: a state-feedback servo whose answer to a push its gains (extra ``Gx``) explain
@@ -145,7 +150,7 @@ class ReportSpec:
         """(key, generator id) of every generator the table names, for checking."""
         out = [
             (f"report.{key}", value)
-            for key in ("baseline", "subject", "compensated", "ablation", "servo")
+            for key in ("baseline", "subject", "compensated", "ablation", "servo", "stepping")
             if (value := getattr(self, key)) is not None
         ]
         for i, pair in enumerate(self.pairs):

@@ -99,7 +99,7 @@ SECTIONS: dict[str, Section] = {
     "push-recovery": Section(
         "push_recovery",
         "the largest kick survived per mode, direction and phase; noise and delay",
-        optional=("subject", "baseline"),
+        optional=("subject", "baseline", "stepping"),
     ),
     "noise-delay": Section(
         "noise_delay",

@@ -6,7 +6,9 @@ the walks' values where there are several), a grouped-bar figure of every genera
 recovery region, the generators that survive the largest kicks (ties within the
 bisection's resolution) and, where ``[report]`` names a ``subject`` (a constraint-aware
 MPC) and a ``baseline`` (preview control), whether the subject in feedback survives kicks
-the baseline does not (Wieber 2006). Every number is computed from the rows.
+the baseline does not (Wieber 2006); where it names ``stepping`` (a generator that places
+its own footsteps), whether that one in feedback survives larger kicks than every
+fixed-footstep method in any mode (Herdt 2010). Every number is computed from the rows.
 """
 
 from __future__ import annotations
@@ -118,6 +120,57 @@ def wieber(ok: pd.DataFrame, subject: str, baseline: str, tol_m_s: float) -> str
     )
 
 
+def herdt_table(ok: pd.DataFrame, stepping: str) -> pd.DataFrame:
+    """Per (walk, direction, phase) case where ``stepping`` ran in feedback mode: its
+    largest kick, the largest of every other generator in any mode (the fixed-footstep
+    methods) and which one that is, and the difference [m/s]."""
+    keys = ["scenario", "push_direction", "push_phase"]
+    mine = ok[(ok["generator"] == stepping) & (ok["loop"] == "feedback")]
+    fixed = ok[ok["generator"] != stepping].copy()
+    if mine.empty or fixed.empty:
+        return pd.DataFrame()
+    fixed["method"] = fixed["generator"] + " (" + fixed["loop"] + ")"
+    best = fixed.loc[fixed.groupby(keys)["kick_max_m_s"].idxmax()].set_index(keys)
+    table = mine.set_index(keys)[["kick_max_m_s"]].rename(columns={"kick_max_m_s": stepping})
+    table = table.join(best[["kick_max_m_s", "method"]], how="inner")
+    table = table.rename(columns={"kick_max_m_s": "best fixed", "method": "best fixed method"})
+    table["gain"] = table[stepping] - table["best fixed"]
+    return table.reset_index().rename(
+        columns={"scenario": "walk", "push_direction": "direction", "push_phase": "phase"}
+    )
+
+
+def herdt(table: pd.DataFrame, stepping: str, tol_m_s: float) -> str | None:
+    """Herdt 2010's claim on :func:`herdt_table`: adapting the footsteps survives larger
+    kicks than every fixed-footstep method; it reproduces where that holds in every case
+    (by more than ``tol_m_s``), in part where in some; None without a case."""
+    if table.empty:
+        return None
+    gain = table["gain"]
+    larger, smaller = int((gain > tol_m_s).sum()), int((gain < -tol_m_s).sum())
+    same, cases = len(gain) - larger - smaller, len(gain)
+    verdict = (
+        "reproduces"
+        if larger == cases
+        else "reproduces in part"
+        if larger
+        else "does not reproduce"
+    )
+    text = (
+        f"Herdt 2010's claim (adapting the footsteps survives larger kicks than every "
+        f"fixed-footstep method) {verdict} here: `{stepping}` in feedback survives a larger "
+        f"kick than the best fixed-footstep method of the case in {larger} of {cases} "
+        f"cases, a smaller one in {smaller} and the same (within {tol_m_s:g} m/s) in "
+        f"{same}; by {gain.mean():+.3f} m/s on average (from {gain.min():+.2f} to "
+        f"{gain.max():+.2f} m/s)."
+    )
+    if larger < cases:
+        worse = table[gain <= tol_m_s]
+        where = ", ".join(f"{r.direction} / {r.phase} on `{r.walk}`" for r in worse.itertuples())
+        text += f" It does not survive a larger kick in: {where}."
+    return text
+
+
 def _robust_text(mode: str, best: list[str], score: pd.Series, tol: float, cases: int) -> str:
     """The finding "most robust to pushes" of one mode, ties named as such."""
     mean = f"on average over the {cases} direction/phase cases"
@@ -205,6 +258,18 @@ def build(rows: pd.DataFrame, ctx: SectionContext, spec: ReportSpec) -> list[Blo
         text = wieber(ok, spec.subject, spec.baseline, tol)
         if text:
             out.append(Text(text))
+    if spec.stepping:
+        table = herdt_table(ok, spec.stepping)
+        if not table.empty:
+            out.append(
+                Table(
+                    f"Largest kick survived [m/s] by `{spec.stepping}` in feedback mode (it "
+                    "moves its next footsteps) against the best method that keeps the "
+                    "planned footsteps, in any mode, per walk, direction and phase.",
+                    table.round(3),
+                )
+            )
+            out.append(Text(herdt(table, spec.stepping, tol)))
     if tables:
         filename = "push-recovery.png"
         title = "Largest kick survived per direction / phase (smaller over the walks)"
