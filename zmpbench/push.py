@@ -321,9 +321,9 @@ class FeedbackKicks(Kicks):
 
         x0 = self.reference.x0
         projector = projector_for(self.reference, generator)  # a generator's own feet
+        ref, plant = self.reference, self.plant
         return close_loop(
-            self.reference, self.plant, x0, command, disturbances, 0, start, stop_at, guide,
-            projector,
+            ref, plant, x0, command, disturbances, 0, start, stop_at, guide, projector
         )
 
 

@@ -92,6 +92,10 @@ class MpcStepping(OnlineGenerator):
         {> 0}.
     """
 
+    description = (
+        "Linear MPC that places the next footsteps (Herdt 2010): ZMPs and footstep "
+        "positions in one QP; needs the footstep plan"
+    )
     receives = frozenset({"plan", "state"})
     #: the closed loop holds the plant's ZMP in this generator's chosen feet
     places_footsteps = True

@@ -115,8 +115,8 @@ def wieber(ok: pd.DataFrame, subject: str, baseline: str, tol_m_s: float) -> str
         "Wieber 2006's claim (constraint-aware MPC re-solved from the measured state "
         f"survives kicks that preview control does not) {verdict} here; "
         + "; ".join(parts)
-        + ". The footsteps are fixed, so the edge of the stance foot bounds the ZMP every "
-        "method can apply."
+        + f". `{subject}` and `{baseline}` keep the planned footsteps, so the edge of the "
+        "stance foot bounds the ZMP either can apply."
     )
 
 
