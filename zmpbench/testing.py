@@ -101,7 +101,11 @@ def check_preview_discipline(s: Subject) -> None:
 
 
 def check_rest_is_an_equilibrium(s: Subject) -> None:
-    """Standing at an offset ZMP: a generator started at rest stays at rest."""
+    """Standing at an offset ZMP: a generator started at rest stays at rest. (Not for a
+    generator that places its own footsteps: it needs a footstep plan, and a standing
+    reference has none.)"""
+    if getattr(s.cls, "places_footsteps", False):
+        return
     n = 400
     zmp = np.tile([0.37, -0.21], (n, 1))
     square = np.array([[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]]) + zmp[0]

@@ -175,6 +175,7 @@ class MpcStepping(OnlineGenerator):
         self.plan_age = 0
         self._active = (np.zeros(0, int), np.zeros(0, bool))
         self._polygons: dict = {}
+        self._samples: dict = {}
         self.status: Counter[str] = Counter()
         self.failed_ticks = 0
 
@@ -197,6 +198,8 @@ class MpcStepping(OnlineGenerator):
             )
         self._plan = plan
         self.timeline = timeline(plan, self.model.dt_s)
+        self._landing = self.timeline.landing.tolist()
+        self._polygons, self._samples = {}, {}
         kept = self.offsets[: len(self.timeline.placements)]
         self.offsets = np.zeros((len(self.timeline.placements), 2))
         self.offsets[: len(kept)] = kept
@@ -278,18 +281,27 @@ class MpcStepping(OnlineGenerator):
         ``origin`` (variables [z_x (M), z_y (M), d_x (F), d_y (F)])."""
         tl, M, k = self.timeline, self.M, self.k
         ticks = np.minimum(k + self.sample_index, tl.n - 1)
-        feet, weights = tl.feet[ticks], tl.weights[ticks]
-        on = feet >= 0
-        is_free = on & (tl.landing[feet] > k)
-        free = np.unique(feet[is_free])
-        F = len(free)
-        column = np.full(len(tl.placements), -1)
-        column[free] = np.arange(F)
-        W = np.zeros((M, F))
-        j_free = np.nonzero(is_free)
-        np.add.at(W, (j_free[0], column[feet[is_free]]), weights[is_free])
-        fixed = (on & ~is_free)[:, :, None] * weights[:, :, None] * self.offsets[feet]
-        r = window[self.sample_index] - origin + fixed.sum(axis=1)
+        feet, weights = tl.feet[ticks].tolist(), tl.weights[ticks].round(12).tolist()
+        landing = self._landing
+        free = sorted({s for row in feet for s in row if s >= 0 and landing[s] > k})
+        F, column = len(free), {s: i for i, s in enumerate(free)}
+        W, fixed = np.zeros((M, F)), np.zeros((M, 2))
+        G, g = np.empty((M, MAX_EDGES, 2)), np.empty((M, MAX_EDGES))
+        free_set, samples = frozenset(free), self._samples
+        for j, (a, b), (wa, wb) in zip(range(M), feet, weights, strict=True):
+            # a landed foot's offset never changes again: its rows are cached with it
+            key = (a, b, wa, wb, a in column, b in column)
+            rows = samples.get(key)
+            if rows is None:
+                if len(samples) > 4096:  # a long walk's transfers: keep memory bounded
+                    samples.clear()
+                rows = samples[key] = self._sample_rows(a, b, wa, wb, free_set)
+            G[j], g[j], fixed[j] = rows
+            if a in column:
+                W[j, column[a]] += wa
+            if b in column:
+                W[j, column[b]] += wb
+        r = window[self.sample_index] - origin + fixed
         n = 2 * M + 2 * F
         P, P_inv = np.zeros((n, n)), np.zeros((n, n))
         coupling = self.G_r @ W
@@ -321,13 +333,6 @@ class MpcStepping(OnlineGenerator):
         A = np.zeros((M * MAX_EDGES + 4 * F, n))
         lower = np.full(A.shape[0], -np.inf)
         upper = np.ones(A.shape[0])
-        free_set = frozenset(free.tolist())
-        G, g = np.empty((M, MAX_EDGES, 2)), np.empty((M, MAX_EDGES))
-        exact_of = (~is_free.any(axis=1)).tolist()
-        rounded = weights.round(12).tolist()
-        for j, (a, b), (wa, wb) in zip(range(M), feet.tolist(), rounded, strict=True):
-            slots, ws = ((a,), (wa,)) if b < 0 else ((a, b), (wa, wb))
-            _, G[j], g[j] = self._polygon(slots, ws, exact_of[j], free_set)
         n_poly = M * MAX_EDGES
         rows, samples = np.arange(n_poly), np.repeat(np.arange(M), MAX_EDGES)
         A[rows, samples], A[rows, M + samples] = G[:, :, 0].ravel(), G[:, :, 1].ravel()
@@ -335,7 +340,7 @@ class MpcStepping(OnlineGenerator):
         A[:n_poly, 2 * M + F :] = -(G[:, :, 1:] * W[:, None, :]).reshape(n_poly, F)
         upper[:n_poly] = (g - G @ origin).ravel()
         row = M * MAX_EDGES
-        for i, slot in enumerate(free.tolist()):
+        for i, slot in enumerate(free):
             prev = int(tl.previous[slot])
             R = rotation(tl.placements[prev].yaw)
             nominal = R.T @ (tl.placements[slot].xy - tl.placements[prev].xy)
@@ -345,7 +350,7 @@ class MpcStepping(OnlineGenerator):
                 across = (-self.lateral_max_m, -self.lateral_min_m)
             lo, hi = np.array([-self.forward_m, across[0]]), np.array([self.forward_m, across[1]])
             shift = nominal.copy()
-            if column[prev] >= 0:
+            if prev in column:
                 for axis in range(2):
                     A[row : row + 2, 2 * M + axis * F + column[prev]] = -R.T[:, axis]
             else:  # a landed foot: its offset is a constant
@@ -356,6 +361,17 @@ class MpcStepping(OnlineGenerator):
             row += 2
         A, lower, upper = A[:row], lower[:row], upper[:row]
         return P, P_inv, q, A, lower, upper, free
+
+    def _sample_rows(self, a: int, b: int, wa: float, wb: float, free: frozenset):
+        """(G (MAX_EDGES, 2), g (MAX_EDGES,), fixed (2,)) of a sample on slots a, b (b = -1
+        in single support) with weights wa, wb: its polygon's half-planes (free slots at
+        their planned placement) and the shift of its reference by the landed feet's
+        offsets."""
+        slots, ws = ((a,), (wa,)) if b < 0 else ((a, b), (wa, wb))
+        exact = not free.intersection(slots)
+        _, G, g = self._polygon(slots, ws, exact, free)
+        fixed = sum(w * self.offsets[s] for s, w in zip(slots, ws, strict=True) if s not in free)
+        return G, g, fixed
 
     def solve(self, P, P_inv, q, A, lower, upper) -> np.ndarray | None:
         """The checked minimiser, or None (a failed tick)."""
