@@ -140,7 +140,10 @@ def test_the_shipped_files_load_and_the_push_enters_the_key():
     full = load_experiment(directory / "push-recovery.toml")
     quick = load_experiment(directory / "push-recovery.toml", quick=True)
     generators = {j.generator for j in full.jobs}
-    assert len(full.jobs) == len(generators) * 2 * 8 * 2  # modes x pushes x walks
+    pairs = {(j.generator, j.loop) for j in full.jobs}  # the stepping MPC: feedback only
+    assert ("mpc-stepping", "feedback") in pairs and ("mpc-stepping", "stabilizer") not in pairs
+    assert len(pairs) == len(generators) * 2 - 1
+    assert len(full.jobs) == len(pairs) * 8 * 2  # pushes x walks
     assert len({j.key for j in full.jobs}) == len(full.jobs)
     assert {(j.push.text, j.scenario) for j in quick.jobs} == {
         ("forward@single:4", "straight-v1:ramped")
@@ -156,7 +159,9 @@ def test_quick_push_recovery_runs(tmp_path):
     rows = pd.read_csv(next(tmp_path.rglob("results.csv")))
     assert not (rows["status"] == "failed").any()
     ok = rows[rows["status"] == "ok"]
-    assert set(ok.loc[ok["loop"] == "stabilizer", "generator"]) == set(rows["generator"])
+    in_stabilizer = set(rows.loc[rows["loop"] == "stabilizer", "generator"])
+    assert set(ok.loc[ok["loop"] == "stabilizer", "generator"]) == in_stabilizer
+    assert "mpc-stepping" in set(ok.loc[ok["loop"] == "feedback", "generator"])
     assert ((ok["kick_max_m_s"] >= 0) & (ok["kick_max_m_s"] <= 2.0)).all()
     assert (ok["kick_trials"] >= 1).all()
     unsupported = rows[rows["status"] == "unsupported"]
@@ -200,6 +205,30 @@ def test_push_section_ties_and_wieber_from_rows(tmp_path):
     assert table.shape == (3, 9)  # generator + 4 directions x 2 phases
     assert table.set_index("generator").loc["kp"].min() == pytest.approx(0.395)  # min of walks
     assert (tmp_path / "pr" / "push-recovery.png").exists()
+
+
+def test_push_section_herdt_against_the_best_fixed_footstep_method(tmp_path):
+    """The stepping generator's case-by-case comparison takes the best of every other
+    generator in any mode, and the verdict follows the counts."""
+    from zmpbench.report.sections import push_recovery
+
+    rows = _push_rows(
+        {("st", "feedback"): 0.45, ("mpc", "feedback"): 0.40, ("kp", "stabilizer"): 0.42}
+    )
+    rows.loc[(rows["generator"] == "st") & (rows["push_direction"] == "inward"), "kick_max_m_s"] = (
+        0.3
+    )
+    ctx = SectionContext("pr", "t", "d", tmp_path)
+    blocks = push_recovery.build(rows, ctx, ReportSpec("push-recovery", stepping="st"))
+    table = next(b.frame for b in blocks if "against the best method" in getattr(b, "title", ""))
+    assert len(table) == 16  # 2 walks x 4 directions x 2 phases
+    assert set(table["best fixed method"]) == {"kp (stabilizer)"}
+    forward = table[table["direction"] == "forward"]
+    assert forward["gain"].to_numpy() == pytest.approx(forward["st"] - forward["best fixed"])
+    text = " ".join(getattr(b, "text", "") for b in blocks)
+    assert "Herdt 2010's claim" in text and "reproduces in part" in text
+    assert "in 12 of 16 cases, a smaller one in 4" in text
+    assert "inward / single on `straight-v1:ramped`" in text
 
 
 def test_noise_delay_section_builds(tmp_path):
