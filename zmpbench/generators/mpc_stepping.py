@@ -40,7 +40,6 @@ from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
-import scipy.sparse as sp
 from scipy.linalg import cho_factor, cho_solve
 
 from zmpbench.errors import GeneratorFailure, ParameterError
@@ -51,6 +50,7 @@ from zmpbench.generators.mpc_prediction import (
     mpc_matrices_direct,
     riccati_cost,
 )
+from zmpbench.generators.stepping_qp import checked_solve, reference_blocks
 from zmpbench.generators.stepping_timeline import (
     box_violations,
     halfplanes,
@@ -63,11 +63,7 @@ from zmpbench.geometry import MAX_EDGES
 from zmpbench.model import CartTable
 from zmpbench.params import check_non_negative, check_positive, ticks_per
 from zmpbench.plans import FootstepPlan
-from zmpbench.qp import check_solver, solver_options
-from zmpbench.qp_check import active_rows, kkt_point
-
-#: (primal, dual) tolerances of the optimality check, as ``mpc``'s
-KKT_TOL = (1e-9, 1e-9)
+from zmpbench.qp import check_solver
 
 
 class MpcStepping(OnlineGenerator):
@@ -374,41 +370,13 @@ class MpcStepping(OnlineGenerator):
         return G, g, fixed
 
     def solve(self, P, P_inv, q, A, lower, upper) -> np.ndarray | None:
-        """The checked minimiser, or None (a failed tick)."""
-        m = A.shape[0]
-        guess = self._active
-        keep = guess[0] < m
-        for active in ((guess[0][keep], guess[1][keep]), (np.zeros(0, int), np.zeros(0, bool))):
-            point = kkt_point(P_inv, q, A, lower, upper, *active, *KKT_TOL, self.max_changes)
-            if point is not None:
-                self.status["active set"] += 1
-                self._active = (point.active, point.upper)
-                return point.x
-        import qpsolvers
-
-        box = np.isfinite(lower)
-        G = sp.csc_matrix(np.vstack([A, -A[box]]))
-        h = np.concatenate([upper, -lower[box]])
-        options = solver_options(self.solver, 1e-9, 20000)
-        if self.solver == "osqp":
-            options["polishing"] = True  # an exact active-set point where OSQP finds one
-        try:
-            problem = qpsolvers.Problem(sp.csc_matrix(P), q, G, h)
-            found = qpsolvers.solve_problem(problem, solver=self.solver, **options)
-            x = found.x if found.found else None
-        except Exception:  # a back end's error is a failed tick
-            x = None
-        if x is None or not np.all(np.isfinite(x)):
-            self.status["solver failed"] += 1
-            return None
-        rows = active_rows(A, lower, upper, x, self.check_tol_m)
-        point = kkt_point(P_inv, q, A, lower, upper, *rows, *KKT_TOL, 4)
-        if point is None or np.abs(point.x - x).max() > self.check_tol_m:
-            self.status["failed optimality check"] += 1
-            return None
-        self.status["solver"] += 1
-        self._active = (point.active, point.upper)
-        return point.x
+        """The checked minimiser, or None (a failed tick):
+        :func:`zmpbench.generators.stepping_qp.checked_solve`."""
+        x, self._active = checked_solve(
+            P, P_inv, q, A, lower, upper, self._active, self.solver, self.max_changes,
+            self.check_tol_m, self.status,
+        )  # fmt: skip
+        return x
 
     def fallback_jerk(self) -> np.ndarray:
         """The last successful plan's jerk (2,) at the current tick; zero past its end."""
@@ -442,25 +410,3 @@ class MpcStepping(OnlineGenerator):
             out["footsteps"] = xy.round(12).tolist()
             out["footstep_shift_max_m"] = float(np.linalg.norm(xy - planned, axis=1).max())
         return out
-
-
-def reference_blocks(mats, q_zmp: float, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(R_rr (M, M), R_rx (M, 3)): the blocks of the MPC cost in the reference r that the
-    condensed matrices leave out, per axis: J = ... + 1/2 r^T R_rr r + r^T R_rx x0.
-
-    The stage cost q_zmp/2 tau_j/Tm (z_j - r_j)^2 gives diag(q_zmp tau_j/Tm); the terminal
-    cost 1/2 e^T S e with e = x_N - [r_{M-1}, 0, 0] gives S_00 on r_{M-1}^2 and
-    -S_0. Phi_x on r_{M-1} x0, where x_N = Phi_x x0 + Phi_z z (the prediction's state at
-    the horizon's end, rebuilt from the planned jerks)."""
-    intervals = mats.intervals
-    M, Tm = len(intervals), float(intervals.max())
-    Phi_x = np.eye(3)
-    for j, tau in enumerate(intervals):
-        A = np.array([[1, tau, tau * tau / 2], [0, 1, tau], [0, 0, 1]])
-        B = np.array([tau**3 / 6, tau**2 / 2, tau])
-        Phi_x = A @ Phi_x + np.outer(B, mats.jerk_x[j])
-    R_rr = np.diag(q_zmp * intervals / Tm)
-    R_rr[M - 1, M - 1] += S[0, 0]
-    R_rx = np.zeros((M, 3))
-    R_rx[M - 1] = -S[0] @ Phi_x
-    return R_rr, R_rx
