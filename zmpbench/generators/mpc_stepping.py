@@ -172,6 +172,7 @@ class MpcStepping(OnlineGenerator):
         self._active = (np.zeros(0, int), np.zeros(0, bool))
         self._polygons: dict = {}
         self._samples: dict = {}
+        self._boxes: dict = {}
         self.status: Counter[str] = Counter()
         self.failed_ticks = 0
 
@@ -195,7 +196,7 @@ class MpcStepping(OnlineGenerator):
         self._plan = plan
         self.timeline = timeline(plan, self.model.dt_s)
         self._landing = self.timeline.landing.tolist()
-        self._polygons, self._samples = {}, {}
+        self._polygons, self._samples, self._boxes = {}, {}, {}
         kept = self.offsets[: len(self.timeline.placements)]
         self.offsets = np.zeros((len(self.timeline.placements), 2))
         self.offsets[: len(kept)] = kept
@@ -215,8 +216,7 @@ class MpcStepping(OnlineGenerator):
 
     def _polygon(self, slots: tuple, weights: tuple, exact: bool, free: frozenset = frozenset()):
         """(vertices (v, 2), G (MAX_EDGES, 2), g (MAX_EDGES,)) of the polygon of ``slots``
-        (:func:`zmpbench.generators.stepping_timeline.support_polygon`), the free slots at
-        their planned placement, the others at their chosen one; cached."""
+        (``support_polygon``), free slots at their planned placement; cached."""
         feet = tuple(self.timeline.placements[s] if s in free else self.placement(s) for s in slots)
         key = (feet, weights if not exact else None, exact)
         out = self._polygons.get(key)
@@ -326,7 +326,7 @@ class MpcStepping(OnlineGenerator):
                 schur_inv,
             )
             q[d] = W.T @ (self.R_rr @ r[:, axis] + self.R_rx @ local[:, axis])
-        A = np.zeros((M * MAX_EDGES + 4 * F, n))
+        A = np.zeros((M * MAX_EDGES + 2 * F, n))
         lower = np.full(A.shape[0], -np.inf)
         upper = np.ones(A.shape[0])
         n_poly = M * MAX_EDGES
@@ -337,26 +337,34 @@ class MpcStepping(OnlineGenerator):
         upper[:n_poly] = (g - G @ origin).ravel()
         row = M * MAX_EDGES
         for i, slot in enumerate(free):
-            prev = int(tl.previous[slot])
-            R = rotation(tl.placements[prev].yaw)
-            nominal = R.T @ (tl.placements[slot].xy - tl.placements[prev].xy)
-            side = tl.side[slot]
-            across = (self.lateral_min_m, self.lateral_max_m)
-            if side < 0:  # a right foot lands to the right of the left one
-                across = (-self.lateral_max_m, -self.lateral_min_m)
-            lo, hi = np.array([-self.forward_m, across[0]]), np.array([self.forward_m, across[1]])
-            shift = nominal.copy()
+            prev = int(self.timeline.previous[slot])
+            key = (slot, prev in column)
+            box = self._boxes.get(key)
+            if box is None:  # a landed previous foot never moves again: cached with it
+                box = self._boxes[key] = self._box_rows(slot, prev, prev in column)
+            Rt, lo, hi = box
             if prev in column:
                 for axis in range(2):
-                    A[row : row + 2, 2 * M + axis * F + column[prev]] = -R.T[:, axis]
-            else:  # a landed foot: its offset is a constant
-                shift -= R.T @ self.offsets[prev]
+                    A[row : row + 2, 2 * M + axis * F + column[prev]] = -Rt[:, axis]
             for axis in range(2):
-                A[row : row + 2, 2 * M + axis * F + i] = R.T[:, axis]
-            lower[row : row + 2], upper[row : row + 2] = lo - shift, hi - shift
+                A[row : row + 2, 2 * M + axis * F + i] = Rt[:, axis]
+            lower[row : row + 2], upper[row : row + 2] = lo, hi
             row += 2
-        A, lower, upper = A[:row], lower[:row], upper[:row]
         return P, P_inv, q, A, lower, upper, free
+
+    def _box_rows(self, slot: int, prev: int, prev_free: bool):
+        """(R^T (2, 2), lower (2,), upper (2,)) of the reachability rows of ``slot`` on
+        R^T (d_slot - d_prev) (6b.3), the landed previous foot's offset in the bounds."""
+        tl = self.timeline
+        Rt = rotation(tl.placements[prev].yaw).T
+        shift = Rt @ (tl.placements[slot].xy - tl.placements[prev].xy)
+        if not prev_free:  # a landed foot: its offset is a constant
+            shift = shift - Rt @ self.offsets[prev]
+        across = (self.lateral_min_m, self.lateral_max_m)
+        if tl.side[slot] < 0:  # a right foot lands to the right of the left one
+            across = (-self.lateral_max_m, -self.lateral_min_m)
+        lo, hi = np.array([-self.forward_m, across[0]]), np.array([self.forward_m, across[1]])
+        return Rt, lo - shift, hi - shift
 
     def _sample_rows(self, a: int, b: int, wa: float, wb: float, free: frozenset):
         """(G (MAX_EDGES, 2), g (MAX_EDGES,), fixed (2,)) of a sample on slots a, b (b = -1
