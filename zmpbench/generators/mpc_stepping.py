@@ -52,9 +52,10 @@ from zmpbench.generators.mpc_prediction import (
 )
 from zmpbench.generators.stepping_qp import checked_solve, reference_blocks
 from zmpbench.generators.stepping_timeline import (
+    box_rows,
     box_violations,
     halfplanes,
-    rotation,
+    nearer_timeline,
     shifted,
     support_polygon,
     timeline,
@@ -84,8 +85,7 @@ class MpcStepping(OnlineGenerator):
     solver : the qpsolvers back end solving a tick the active-set iteration does not
         settle (its answer is checked the same way) {a qpsolvers solver name}.
     max_changes : active-set changes the iteration may make per tick {integer > 0}.
-    check_tol_m : how far [m] a back end's answer may lie from the checked point
-        {> 0}.
+    check_tol_m : how far [m] a back end's answer may lie from the checked point {> 0}.
     """
 
     description = (
@@ -194,9 +194,12 @@ class MpcStepping(OnlineGenerator):
                 f"one step of the plan ({longest:g} s): give horizon={need} or more"
             )
         self._plan = plan
-        self.timeline = timeline(plan, self.model.dt_s)
+        self._timelines = {c: timeline(plan, self.model.dt_s, c) for c in ("ramped", "stepped")}
+        self.timeline = self._timelines["ramped"]
+        self._planned_xy = np.array([f.xy for f in self.timeline.placements])
         self._landing = self.timeline.landing.tolist()
         self._polygons, self._samples, self._boxes = {}, {}, {}
+        self._reach = (self.forward_m, self.lateral_min_m, self.lateral_max_m)
         kept = self.offsets[: len(self.timeline.placements)]
         self.offsets = np.zeros((len(self.timeline.placements), 2))
         self.offsets[: len(kept)] = kept
@@ -277,6 +280,7 @@ class MpcStepping(OnlineGenerator):
         ``origin`` (variables [z_x (M), z_y (M), d_x (F), d_y (F)])."""
         tl, M, k = self.timeline, self.M, self.k
         ticks = np.minimum(k + self.sample_index, tl.n - 1)
+        tl = self._convention_of(window[self.sample_index], ticks)
         feet, weights = tl.feet[ticks].tolist(), tl.weights[ticks].round(12).tolist()
         landing = self._landing
         free = sorted({s for row in feet for s in row if s >= 0 and landing[s] > k})
@@ -341,7 +345,8 @@ class MpcStepping(OnlineGenerator):
             key = (slot, prev in column)
             box = self._boxes.get(key)
             if box is None:  # a landed previous foot never moves again: cached with it
-                box = self._boxes[key] = self._box_rows(slot, prev, prev in column)
+                landed = None if prev in column else self.offsets[prev]
+                box = self._boxes[key] = box_rows(self.timeline, slot, prev, landed, *self._reach)
             Rt, lo, hi = box
             if prev in column:
                 for axis in range(2):
@@ -352,19 +357,14 @@ class MpcStepping(OnlineGenerator):
             row += 2
         return P, P_inv, q, A, lower, upper, free
 
-    def _box_rows(self, slot: int, prev: int, prev_free: bool):
-        """(R^T (2, 2), lower (2,), upper (2,)) of the reachability rows of ``slot`` on
-        R^T (d_slot - d_prev) (6b.3), the landed previous foot's offset in the bounds."""
-        tl = self.timeline
-        Rt = rotation(tl.placements[prev].yaw).T
-        shift = Rt @ (tl.placements[slot].xy - tl.placements[prev].xy)
-        if not prev_free:  # a landed foot: its offset is a constant
-            shift = shift - Rt @ self.offsets[prev]
-        across = (self.lateral_min_m, self.lateral_max_m)
-        if tl.side[slot] < 0:  # a right foot lands to the right of the left one
-            across = (-self.lateral_max_m, -self.lateral_min_m)
-        lo, hi = np.array([-self.forward_m, across[0]]), np.array([self.forward_m, across[1]])
-        return Rt, lo - shift, hi - shift
+    def _convention_of(self, reference: np.ndarray, ticks: np.ndarray):
+        """The ramped or stepped timeline, as the window's ``reference`` (M, 2) at ``ticks``
+        tells at the first transfer in sight (:func:`nearer_timeline`); then kept."""
+        if len(self._timelines) > 1:
+            line = nearer_timeline(self._timelines, self._planned_xy, reference, ticks)
+            if line is not None:
+                self.timeline, self._timelines = line, {"chosen": line}
+        return self.timeline
 
     def _sample_rows(self, a: int, b: int, wa: float, wb: float, free: frozenset):
         """(G (MAX_EDGES, 2), g (MAX_EDGES,), fixed (2,)) of a sample on slots a, b (b = -1

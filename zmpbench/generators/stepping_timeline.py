@@ -7,8 +7,9 @@ the foot of step i. The phases are laid out exactly as
 :func:`zmpbench.plans.build_reference` lays them out (the same rounding of the phase
 boundaries to samples), and every sample gets the one or two slots its support polygon
 is made of and the convex weights of the ramped reference ZMP over them (1 in single
-support, (1 - s, s) along a transfer, 1/2 each while standing), so that the nominal
-reference of the ramped convention is ``weights @ planned positions``.
+support, (1 - s, s) along a transfer, 1/2 each while standing; a stepped reference's
+transfer is at its end already), so that the nominal reference is ``weights @ planned
+positions``.
 """
 
 from __future__ import annotations
@@ -43,8 +44,9 @@ class Timeline:
         return self.feet.shape[0]
 
 
-def timeline(plan: FootstepPlan, dt_s: float) -> Timeline:
-    """The :class:`Timeline` of ``plan`` at the period dt_s [s]."""
+def timeline(plan: FootstepPlan, dt_s: float, convention: str = "ramped") -> Timeline:
+    """The :class:`Timeline` of ``plan`` at the period dt_s [s], its weights those of the
+    reference of ``convention`` ("stepped": a transfer's samples already at its end)."""
     steps = plan.steps
     placements, previous, side = timeline_slots(plan)
     support = [int(previous[2])] + [2 + i for i in range(len(steps) - 1)]
@@ -79,6 +81,8 @@ def timeline(plan: FootstepPlan, dt_s: float) -> Timeline:
             continue
         feet[k0:k1, : len(slots)] = slots
         s = (np.arange(k0, k1) - k0) / (k1 - k0) if transfer else np.zeros(k1 - k0)
+        if transfer and convention == "stepped":
+            s = np.ones(k1 - k0)
         for col, slot in enumerate(slots):
             w = (1 - s) * start.get(slot, 0.0) + s * end.get(slot, 0.0)
             weights[k0:k1, col] = w
@@ -149,6 +153,48 @@ def box_violations(
     return out
 
 
+def nearer_timeline(
+    timelines: dict, xy: np.ndarray, reference: np.ndarray, ticks: np.ndarray
+) -> Timeline | None:
+    """Of the ramped and the stepped timelines, the one whose planned reference (planned
+    positions ``xy`` (slots, 2)) at ``ticks`` is the nearer to ``reference`` (M, 2); None
+    while both are as near (no transfer in sight): the plan does not say its convention,
+    its reference does."""
+    misses = []
+    for line in timelines.values():
+        feet = line.feet[ticks]
+        nominal = (line.weights[ticks][:, :, None] * xy[np.where(feet < 0, 0, feet)]).sum(1)
+        misses.append((float(np.abs(nominal - reference).max()), line))
+    (ramped, line_r), (stepped, line_s) = misses
+    if abs(ramped - stepped) <= 1e-9:
+        return None
+    return line_r if ramped < stepped else line_s
+
+
+def box_rows(
+    line: Timeline,
+    slot: int,
+    prev: int,
+    landed: np.ndarray | None,
+    forward_m: float,
+    lateral_min_m: float,
+    lateral_max_m: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(R^T (2, 2), lower (2,), upper (2,)) of the reachability rows of ``slot`` on
+    R^T (d_slot - d_prev) (docs/methods.md#mpc-stepping, 6b.3), R the planned yaw of the
+    foot ``prev`` it lands beside; ``landed``: that foot's offset (2,) [m] once it has
+    landed (then a constant in the bounds), None while it is a variable too."""
+    Rt = rotation(line.placements[prev].yaw).T
+    shift = Rt @ (line.placements[slot].xy - line.placements[prev].xy)
+    if landed is not None:
+        shift = shift - Rt @ landed
+    across = (lateral_min_m, lateral_max_m)
+    if line.side[slot] < 0:  # a right foot lands to the right of the left one
+        across = (-lateral_max_m, -lateral_min_m)
+    lo, hi = np.array([-forward_m, across[0]]), np.array([forward_m, across[1]])
+    return Rt, lo - shift, hi - shift
+
+
 def timeline_slots(plan: FootstepPlan) -> tuple[list[Foot], np.ndarray, np.ndarray]:
     """(placements, previous, side) of :class:`Timeline` without the sampling."""
     placements = [plan.left, plan.right] + [s.foot for s in plan.steps]
@@ -166,6 +212,8 @@ def timeline_slots(plan: FootstepPlan) -> tuple[list[Foot], np.ndarray, np.ndarr
 
 __all__ = [
     "Timeline",
+    "box_rows",
+    "nearer_timeline",
     "box_violations",
     "halfplanes",
     "rotation",
