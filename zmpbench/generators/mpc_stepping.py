@@ -10,7 +10,7 @@ contact, and every foot that has landed, is fixed; the yaws are the plan's, fixe
 advance, so that every row below is linear in (z, d):
 
     min  J_mpc(z; r + W d) + q_step/2 sum_i |d_i|^2
-    s.t. G_j (z_j - O_j d) <= g_j      ZMP of sample j in the polygon of its feet
+    s.t. G_j (z_j - W_j d) <= g_j      ZMP of sample j in the polygon of its feet
          b_lo <= R_p^T (d_i - d_p) + R_p^T (f_i^plan - f_p^plan) <= b_hi    reachability
 
 where r is the reference window (the plan's reference ZMP), W (M, F) the convex weights
@@ -176,7 +176,6 @@ class MpcStepping(OnlineGenerator):
         self.status: Counter[str] = Counter()
         self.failed_ticks = 0
 
-    # -- the plan ----------------------------------------------------------------------
     def _set_plan(self, plan: FootstepPlan) -> None:
         """Take a (new) plan: its timeline, checked against the box and the horizon."""
         bad = box_violations(plan, self.forward_m, self.lateral_min_m, self.lateral_max_m)
@@ -211,8 +210,7 @@ class MpcStepping(OnlineGenerator):
         return foot if not offset.any() else shifted(foot, offset)
 
     def support_polygon(self, k: int) -> np.ndarray:
-        """CCW vertices (v, 2) [m] of the support polygon of tick k on the chosen feet
-        (each foot of tick k has landed: the hull of those in contact)."""
+        """CCW vertices (v, 2) [m] of tick k's support polygon on the chosen (landed) feet."""
         tl = self.timeline
         slots = tuple(int(s) for s in tl.feet[min(k, tl.n - 1)] if s >= 0)
         return self._polygon(slots, (1.0,) * len(slots), exact=True)[0]
@@ -245,8 +243,10 @@ class MpcStepping(OnlineGenerator):
         returns the plan for tick k and the ZMP command (2,) over tick k."""
         if plan is None:
             raise GeneratorFailure("mpc-stepping needs the footstep plan (a ZMP CSV has none)")
-        if plan is not self._plan:
-            self._set_plan(plan)
+        if plan is not self._plan:  # a new plan, or a copy of the same one (only taken)
+            if plan != self._plan:
+                self._set_plan(plan)
+            self._plan = plan
         previous = self.x
         if state is not None:
             self.x = np.array(state, dtype=float)
