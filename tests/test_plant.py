@@ -12,7 +12,13 @@ from scipy.integrate import solve_ivp
 from zmpbench.geometry import convex_hull, distance_outside, foot_polygon
 from zmpbench.model import CartTable
 from zmpbench.plans import Foot
-from zmpbench.plant import Lipm, SupportProjector, project_onto_polygon
+from zmpbench.plant import (
+    ChosenSupportProjector,
+    Lipm,
+    SupportProjector,
+    project_onto_polygon,
+    projector_for,
+)
 
 PLANT = Lipm.of(CartTable())
 
@@ -109,3 +115,28 @@ def test_a_reference_without_polygons_has_no_projector(ramped):
     csv = reference_from_array(ramped.t, ramped.zmp)
     with pytest.raises(ValueError, match="no support polygons"):
         SupportProjector(csv)
+
+
+def test_a_generator_that_places_its_feet_is_projected_onto_them(ramped):
+    """With ``places_footsteps`` the loop projects onto the generator's own polygon of the
+    tick (here moved 0.4 m from the reference's), exactly as onto any polygon."""
+
+    class Placer:
+        places_footsteps = True
+
+        def __init__(self) -> None:
+            self.moved = foot_polygon(Foot(0.4, 0.0), 0.2, 0.1)
+
+        def support_polygon(self, k: int) -> np.ndarray:
+            return self.moved
+
+    placer = Placer()
+    projector = projector_for(ramped, placer)
+    assert isinstance(projector, ChosenSupportProjector)
+    assert isinstance(projector_for(ramped, object()), SupportProjector)
+    rng = np.random.default_rng(3)
+    for x, y in rng.uniform(-0.6, 0.6, size=(50, 2)):
+        px, py, moved = projector.project(7, float(x), float(y))
+        expected = project_onto_polygon(np.array([[x, y]]), placer.moved)[0]
+        assert np.hypot(px - expected[0], py - expected[1]) < 1e-12
+        assert moved == bool(distance_outside(np.array([[x, y]]), placer.moved)[0] > 0)
