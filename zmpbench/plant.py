@@ -111,19 +111,27 @@ def project_onto_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
 
 class SupportProjector:
     """The projection onto the support polygon of each tick of a reference, one point at
-    a time in scalars (the closed loop's per-tick path), each polygon's edges prepared
-    once; the same projection as :func:`project_onto_polygon`."""
+    a time in scalars (the closed loop's per-tick path), the same projection as
+    :func:`project_onto_polygon`. Each polygon's half-planes and edges are prepared once,
+    as Python floats (numpy scalars cost several times more per operation), and listed per
+    tick: ``planes[k]`` ((nx, ny, h + tol) per edge, the inside test) and ``segments[k]``
+    ((ax, ay, ex, ey, 1/|e|^2) per edge, the nearest boundary point)."""
 
     def __init__(self, reference: Reference) -> None:
         if reference.polygon_index is None:
             raise ValueError(f"reference {reference.name!r} has no support polygons")
-        self._index = reference.polygon_index.tolist()
-        self._edges = [_edges(p) for p in reference.polygons]
+        prepared = [_edges(p) for p in reference.polygons]
+        index = reference.polygon_index.tolist()
+        self.planes = [prepared[i][0] for i in index]
+        self.segments = [prepared[i][1] for i in index]
 
     def project(self, k: int, x: float, y: float) -> tuple[float, float, bool]:
         """The projection (x, y) [m] of the point (x, y) onto tick k's support polygon, and
         whether it moved (the command was saturated)."""
-        return _project(self._edges[self._index[k]], x, y)
+        for nx, ny, h in self.planes[k]:
+            if nx * x + ny * y > h:
+                return (*nearest_on_boundary(self.segments[k], x, y), True)
+        return x, y, False
 
 
 def projector_of(reference: Reference) -> SupportProjector:
@@ -246,27 +254,37 @@ def close_loop(
     if law is not None:
         c_plan, p_plan, xi_plan = law.arrays()
         w, gain = law.w, law.gain
-    project = projector_of(reference).project
+    projector = projector_of(reference)
+    planes, segments = projector.planes, projector.segments
     if start is None:
         record = LoopRecord([], [], [])
         cx, cy = float(x0[0, 0]), float(x0[0, 1])
         vx, vy = float(x0[1, 0]), float(x0[1, 1])
-        pxp, pyp = cx - x0[2, 0] / wp2, cy - x0[2, 1] / wp2  # tick 0 measures x0's c''
+        pxp, pyp = cx - float(x0[2, 0]) / wp2, cy - float(x0[2, 1]) / wp2  # x0's c''
         history: list = []
         k0 = 0
     else:
         record = start.record.copy()
         (cx, cy, vx, vy), (pxp, pyp) = start.state, start.p_prev
         history, k0 = list(start.history), start.k
+        if delay and len(history) < k0:
+            raise ValueError("a delayed loop resumes only from a state saved with a delay")
+    rows, loop_ns = record.rows, record.loop_ns
     clock = time.perf_counter_ns
     last = n if stop_at is None else stop_at
     guided_from = n if guide is None else (kick_at or 0) + 1
+    # stabilizer mode is timed as a whole (a clock per tick would cost a tenth of it);
+    # feedback mode per tick, less the generator's call
+    t_start = clock()
+    k = k0
     for k in range(k0, last):
-        t0 = clock()
+        if law is None:
+            t0 = clock()
         if k == kick_at:
             vx += kx
             vy += ky
-        history.append((cx, cy, vx, vy, wp2 * (cx - pxp), wp2 * (cy - pyp)))
+        if delay:  # the true states so far, what a delayed measurement reads
+            history.append((cx, cy, vx, vy, wp2 * (cx - pxp), wp2 * (cy - pyp)))
         if k >= guided_from:
             gx, gy, gvx, gvy = guide.states[k]
             d2 = (cx - gx) ** 2 + (cy - gy) ** 2
@@ -276,7 +294,10 @@ def close_loop(
             if d2 < guide.recovered**2 and (vx - gvx) ** 2 + (vy - gvy) ** 2 < guide.recovered**2:
                 record.recovered_index = k
                 break
-        mx, my, mvx, mvy, max_, may = history[k - delay if k >= delay else 0]
+        if delay:
+            mx, my, mvx, mvy, max_, may = history[k - delay if k >= delay else 0]
+        else:
+            mx, my, mvx, mvy = cx, cy, vx, vy
         if noise is not None:
             nx, ny, nvx, nvy = noise[k]
             mx, my, mvx, mvy = mx + nx, my + ny, mvx + nvx, mvy + nvy
@@ -285,8 +306,9 @@ def close_loop(
             xx, xy = xi_plan[k]
             zx, zy = qx + gain * (mx + mvx / w - xx), qy + gain * (my + mvy / w - xy)
             ox, oy = c_plan[k]
-            t1 = t2 = 0
         else:
+            if not delay:
+                max_, may = wp2 * (cx - pxp), wp2 * (cy - pyp)
             t1 = clock()
             measured = np.array([[mx, my], [mvx, mvy], [max_, may]])
             command, plan = control(k, measured)
@@ -298,50 +320,56 @@ def close_loop(
                 raise GeneratorFailure(f"tick {k}: the ZMP command {command!r} is not finite")
             ox, oy = plan[0].tolist()
             record.plans.append(plan)
-        if (cx - ox) ** 2 + (cy - oy) ** 2 > FALL_M * FALL_M:
+        if (cx - ox) * (cx - ox) + (cy - oy) * (cy - oy) > FALL_M * FALL_M:
             record.fall_index = k
             if law is None:
                 record.plans.pop()
             break
-        px, py, moved = project(k, zx, zy)
+        px, py, moved = zx, zy, False  # the projection: the command, if inside
+        for nx, ny, h in planes[k]:
+            if nx * zx + ny * zy > h:
+                px, py = nearest_on_boundary(segments[k], zx, zy)
+                moved = True
+                break
         dx, dy = cx - px, cy - py
-        record.rows.append((cx, cy, vx, vy, wp2 * dx, wp2 * dy, zx, zy, px, py, moved))
+        rows.append((cx, cy, vx, vy, wp2 * dx, wp2 * dy, zx, zy, px, py, moved))
         cx, vx = px + dx * ch + vx * shw, dx * wsh + vx * ch
         cy, vy = py + dy * ch + vy * shw, dy * wsh + vy * ch
         pxp, pyp = px, py
-        record.loop_ns.append(clock() - t0 - (t2 - t1))
+        if law is None:
+            loop_ns.append(clock() - t0 - (t2 - t1))
+    if law is not None:  # the mean over the ticks of this call
+        ticks = len(rows) - len(loop_ns)
+        if ticks:
+            loop_ns.extend([(clock() - t_start) / ticks] * ticks)
     return record, LoopState(last, (cx, cy, vx, vy), (pxp, pyp), history, record)
 
 
-def _edges(polygon: np.ndarray) -> list[tuple[float, ...]]:
-    """Per edge of a CCW polygon: (nx, ny, h + tol, ax, ay, ex, ey, 1/|e|^2), Python floats."""
+def _edges(polygon: np.ndarray) -> tuple[tuple, tuple]:
+    """A CCW polygon's half-planes ((nx, ny, h + tol) per edge) and edges ((ax, ay, ex, ey,
+    1/|e|^2) per edge), Python floats."""
     a = np.asarray(polygon, dtype=float)
     v = a.shape[0]
     H, h = halfplanes(a)
     e = np.roll(a, -1, axis=0) - a
     inv = 1.0 / (e * e).sum(1)
-    return [
-        (H[i, 0], H[i, 1], h[i] + INSIDE_TOL_M, a[i, 0], a[i, 1], e[i, 0], e[i, 1], inv[i])
-        for i in range(v)
-    ]
+    planes = np.column_stack([H[:v], h[:v] + INSIDE_TOL_M]).tolist()
+    segments = np.column_stack([a, e, inv]).tolist()
+    return tuple(map(tuple, planes)), tuple(map(tuple, segments))
 
 
-def _project(edges: list, zx: float, zy: float) -> tuple[float, float, bool]:
-    """:func:`project_onto_polygon` of one point, in scalars: (x, y, moved)."""
-    for nx, ny, h, *_ in edges:
-        if nx * zx + ny * zy > h:
-            break
-    else:
-        return zx, zy, False
+def nearest_on_boundary(segments: tuple, zx: float, zy: float) -> tuple[float, float]:
+    """The point of a convex polygon's boundary nearest to (zx, zy), over its edges
+    ``segments`` (:class:`SupportProjector`): the clipped foot of the perpendicular."""
     best, bx, by = math.inf, zx, zy
-    for _, _, _, ax, ay, ex, ey, inv in edges:
+    for ax, ay, ex, ey, inv in segments:
         s = ((zx - ax) * ex + (zy - ay) * ey) * inv
         s = 0.0 if s < 0.0 else 1.0 if s > 1.0 else s
         qx, qy = ax + s * ex, ay + s * ey
-        d = (qx - zx) ** 2 + (qy - zy) ** 2
+        d = (qx - zx) * (qx - zx) + (qy - zy) * (qy - zy)
         if d < best:
             best, bx, by = d, qx, qy
-    return bx, by, True
+    return bx, by
 
 
 def kick_tick(reference: Reference, disturbances: Disturbances) -> int | None:
