@@ -295,3 +295,27 @@ def test_receives_folds_the_older_flags():
         class Shadow(OnlineGenerator):
             def __init__(self, receives: int = 1) -> None:
                 super().__init__()
+
+
+@pytest.mark.parametrize("scale", [0.9, 1.1])
+def test_a_plant_of_another_height_has_its_own_omega(ramped, model, exact_pattern, scale):
+    """height:H: the plant integrates with w_p = sqrt(g / H) (13.1) while the stabilizer
+    keeps the model's w; undisturbed is the same loop on the design model's plant."""
+    height = scale * model.com_height_m
+    plant_w = np.sqrt(model.gravity / height)
+    disturbances = parse_disturbances([f"height:{height!r}"])
+    traj = stabilize(exact_pattern, ramped, model, disturbances)
+    assert traj.ok and traj.fall_index is None
+    c, v, a = traj.com[:, 0], traj.com[:, 1], traj.com[:, 2]
+    p = traj.zmp_applied
+    scale_m = np.abs(c).max()
+    assert np.abs(a - plant_w**2 * (c - p)).max() <= 1e-9 * plant_w**2 * scale_m
+    wT = plant_w * model.dt_s
+    c_next = p[:-1] + (c[:-1] - p[:-1]) * np.cosh(wT) + v[:-1] / plant_w * np.sinh(wT)
+    v_next = (c[:-1] - p[:-1]) * plant_w * np.sinh(wT) + v[:-1] * np.cosh(wT)
+    assert np.abs(c_next - c[1:]).max() <= 1e-12 * scale_m
+    assert np.abs(v_next - v[1:]).max() <= 1e-12 * max(1.0, np.abs(v).max())
+    calm = stabilize(exact_pattern, ramped, model, Disturbances())
+    assert np.abs(traj.undisturbed_com - calm.com[:, 0]).max() <= 1e-12 * scale_m
+    deviation = np.linalg.norm(traj.com[:, 0] - calm.com[:, 0], axis=1).max()
+    assert deviation > 1e-4  # the wrong height moves the CoM, and the row measures it

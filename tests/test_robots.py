@@ -16,14 +16,16 @@ from zmpbench import CartTable, make, run
 from zmpbench.bench import Job, evaluate
 from zmpbench.cli import main
 from zmpbench.errors import MissingDependency, ScenarioError
+from zmpbench.generators.base import has_feedback
 from zmpbench.metrics import realized_zmp
+from zmpbench.registry import get_class as get_generator_class
 from zmpbench.robots import get_robot, robot_unavailable_reason
 from zmpbench.robots import model as robot_model
 from zmpbench.robots.dynamics import multibody_zmp, tangent_differences
 from zmpbench.robots.evaluate import whole_body
 from zmpbench.robots.ik import solve_motion
 from zmpbench.robots.swing import FootMotion, foot_motion
-from zmpbench.scenarios import get_scenario
+from zmpbench.scenarios import get_scenario, scenario_disturbances
 
 if robot_unavailable_reason("talos"):
     pytest.skip(robot_unavailable_reason("talos"), allow_module_level=True)
@@ -263,6 +265,18 @@ def test_the_shipped_experiments_run_on_the_robot_at_its_height(talos):
               for j in errors.jobs}  # fmt: skip
     assert scales == {0.9, 0.95, 1.0, 1.05, 1.1}
     assert len({j.key for j in errors.jobs}) == len(errors.jobs)
+    # the closed-loop rows: the plant at, 10 % below and 10 % above the robot's height, every
+    # generator in stabilizer mode and those with feedback in feedback mode, none of them
+    # designed at another height
+    closed = [j for j in errors.jobs if j.loop != "open"]
+    assert all(j.design_model is None for j in closed)
+    heights = {scenario_disturbances(j.scenario).height_m for j in closed}
+    assert None in heights  # the true plant, for reference
+    assert {round(h / talos.com_height_m, 5) for h in heights - {None}} == {0.9, 1.1}
+    opened = {j.generator for j in errors.jobs if j.loop == "open"}
+    assert {j.generator for j in closed if j.loop == "stabilizer"} == opened
+    feedback = {j.generator for j in closed if j.loop == "feedback"}
+    assert feedback == {g for g in opened if has_feedback(get_generator_class(g))}
 
 
 def test_the_robot_and_design_model_keys_are_checked(tmp_path):

@@ -122,3 +122,39 @@ def test_the_gap_divides_between_the_legs_and_the_upper_body():
     half = gap_parts(gap, gap / 2)  # the parts add up to the gap
     assert abs(half["gap_upper_body_share"] - 0.5) < 1e-12
     assert abs(none["gap_at_worst_m"] - np.linalg.norm(gap, axis=1).max()) < 1e-15
+
+
+def test_model_error_closed_loop_rows_get_their_own_table(tmp_path):
+    """Closed-loop rows (plant height from the scenario's height:H) are kept out of the
+    open-loop tables and shown per generator and mode at each plant height ratio."""
+    open_rows = [{"generator": g, "scenario": "straight:ramped", "design_com_height_m": 0.9 * s,
+                  "zmp_realized_max_m": 0.002 * s, "loop": "open"}
+                 for g in ("a", "b") for s in (0.9, 1.0, 1.1)]  # fmt: skip
+    closed = []
+    for g, mode, low, high, dev in (
+        ("a", "stabilizer", 0.004, 0.005, 0.001),
+        ("a", "feedback", 0.003, 0.006, 0.002),
+        ("b", "stabilizer", 0.010, 0.020, 0.004),
+    ):
+        for height, err in ((0.81, low), (0.99, high)):
+            closed.append({"generator": g, "scenario": f"straight:ramped+height:{height}",
+                           "zmp_realized_max_m": err, "com_deviation_max_m": dev * height,
+                           "loop": mode, "survived": not (g == "b" and height > 0.9)})  # fmt: skip
+    rows = rows_of(*open_rows, *closed)
+    table = model_error.closed_loop_table(rows[rows["loop"] != "open"])
+    row = table.set_index(["generator", "loop"]).loc[("a", "feedback")]
+    assert row["x0.9 realized ZMP max [mm]"] == pytest.approx(3.0)
+    assert row["x1.1 realized ZMP max [mm]"] == pytest.approx(6.0)
+    assert row["x1.1 CoM deviation max [mm]"] == pytest.approx(0.002 * 0.99 * 1e3)
+    survived = table.set_index(["generator", "loop"])["x1.1 survived"]
+    assert not survived[("b", "stabilizer")] and survived[("a", "stabilizer")]
+    ctx = SectionContext("model-error", "t", "", tmp_path)
+    blocks = model_error.build(rows, ctx, ReportSpec(builder="model-error"))
+    titles = [b.title for b in blocks if isinstance(b, Table)]
+    assert sum("Closed loop" in t for t in titles) == 1
+    opened = next(b.frame for b in blocks if isinstance(b, Table) and "realized ZMP" in b.title)
+    assert list(opened.columns) == ["generator", "x0.9", "x1", "x1.1"]  # no closed row in it
+    text = _text(blocks)
+    assert "`b (stabilizer)` fall(s)" in text
+    assert "from 3 mm (`a`, feedback, x0.9) to 10 mm (`b`, stabilizer, x0.9)" in text
+    assert "smaller realized ZMP error than the stabilizer in 1 of 2 runs" in text

@@ -51,6 +51,7 @@ and the ``[report]`` table. An experiment file, in short::
     grid = { preview_samples = [40, 80, 160] }   # cartesian product
     scenarios = ["straight"]       # optional: overrides the file's scenarios
     robot = "g1"                   # optional: overrides the file's robot (and its height)
+    design_model = { com_height_scale = 1.0 }   # optional: overrides [design_model]
 
     [quick]                        # what --quick runs instead (smoke test)
     scenarios = ["straight:ramped"]
@@ -110,7 +111,17 @@ _TOP_KEYS = {
     "k_xi",
     "push",
 }
-_RUN_KEYS = {"generator", "params", "grid", "scenarios", "exclude", "loop", "robot", "physics"}
+_RUN_KEYS = {
+    "generator",
+    "params",
+    "grid",
+    "scenarios",
+    "exclude",
+    "loop",
+    "robot",
+    "physics",
+    "design_model",
+}
 _QUICK_KEYS = {"scenarios", "max_grid_points", "generators"}
 
 
@@ -291,6 +302,9 @@ def load_experiment(
             run_robot, run_model, skipped = robot_key(spec, model_params, base_model, fail_run)
             experiment.skipped += skipped
         run_modes = physics_key(spec, run_robot, fail_run) if "physics" in spec else modes
+        run_designs = (
+            design_models_key(spec, run_model, fail_run) if "design_model" in spec else designs
+        )
         grid = typed(spec, "grid", dict, {}, fail_run)
         scenarios = default_scenarios
         if "scenarios" in spec and quick_scenarios is None:
@@ -354,7 +368,7 @@ def load_experiment(
                 if problem:
                     raise fail(f"{key} ({gid} {full})", problem)
                 for sc, design, mode, physics, push in itertools.product(
-                    scenarios, designs, loops, run_modes, pushes
+                    scenarios, run_designs, loops, run_modes, pushes
                 ):
                     try:  # refused before any run: a kick past the end, feedback without it
                         named = instance if gen != "*" else None

@@ -147,7 +147,9 @@ def stabilize(
 
     p_plan = c_plan - c''_plan / w^2, xi = c + c'/w (w of the design ``model``) and
     p_cmd = p_plan + (1 + k_xi / w)(xi - xi_plan). The plant starts at the pattern's first
-    state. compare : with disturbances, also track it undisturbed for ``undisturbed_com``.
+    state. compare : with disturbances, also track it undisturbed for ``undisturbed_com``
+    (without any disturbance, ``height:H`` included, on the plant of the design model, as
+    in feedback mode).
     start : a saved loop state to resume from (:func:`loop_state_at`), skipping the ticks
     before it (a bisection over kicks shares the undisturbed ticks before the kick).
     """
@@ -157,11 +159,9 @@ def stabilize(
     fields = {f: getattr(pattern, f) for f in Trajectory.__dataclass_fields__}
     fields.update(_series(record, reference.n, pattern.com), loop="stabilizer")
     out = ClosedLoopTrajectory(**fields, disturbances=disturbances)
-    if compare and disturbances:
-        calm = Disturbances(
-            height_m=disturbances.height_m, given=("height",) * bool(disturbances.height_m)
-        )
-        base, _ = close_loop(reference, plant, pattern.com[0], law, calm, seed)
+    if compare and disturbances:  # undisturbed: no disturbance, the design model's plant
+        calm = Lipm.of(model)
+        base, _ = close_loop(reference, calm, pattern.com[0], law, Disturbances(), seed)
         out.undisturbed_com = _series(base, reference.n, pattern.com)["com"][:, 0]
     return out
 

@@ -3,8 +3,12 @@
 Each row's design height (``design_com_height_m``) over its true height (``com_height_m``)
 is its scale. Per reference convention: the realized ZMP error, the support violation and,
 where the rows have them, the multibody ZMP error against the scale, one line per
-generator; and how much each error grows from the true model to the worst scale. Every
-number is computed from the rows.
+generator; and how much each error grows from the true model to the worst scale. The
+closed-loop rows (``loop`` other than open: the plant's CoM height set by the scenario's
+``height:H``, the generators designed at the true one) get their own table per convention:
+per generator and loop mode, at each plant height ratio, whether the plant survived, its
+realized ZMP error and its CoM's largest deviation from the same loop on the true plant.
+Every number is computed from the rows.
 """
 
 from __future__ import annotations
@@ -17,12 +21,21 @@ from zmpbench.report.blocks import Block, Table, Text
 from zmpbench.report.context import SectionContext
 from zmpbench.report.spec import ReportSpec
 from zmpbench.report.tables import MM, aggregate, convention_of, fmt_mm, ok_rows
+from zmpbench.scenarios import scenario_disturbances
 
 #: the errors drawn against the scale: results column -> title
 ERRORS = {
     "zmp_realized_max_m": "realized ZMP max [mm]",
     "support_violation_max_m": "support violation [mm]",
     "zmp_multibody_max_m": "multibody ZMP max [mm]",
+}
+
+
+#: the closed-loop columns shown per plant height: results column -> title
+CLOSED = {
+    "survived": "survived",
+    "zmp_realized_max_m": "realized ZMP max [mm]",
+    "com_deviation_max_m": "CoM deviation max [mm]",
 }
 
 
@@ -40,11 +53,60 @@ def growth(worst: pd.DataFrame, column: str) -> pd.Series:
     return table.max(axis=1) / table[1.0]
 
 
+def with_plant_scale(rows: pd.DataFrame) -> pd.DataFrame:
+    """``rows`` with ``plant_scale``: the plant's CoM height (the scenario's ``height:H``,
+    else the model's) over the height the generators are designed at, rounded to 1e-3."""
+    height = rows["scenario"].map(lambda s: scenario_disturbances(s).height_m).astype(float)
+    height = height.fillna(rows["com_height_m"])
+    return rows.assign(plant_scale=(height / rows["design_com_height_m"]).round(3))
+
+
+def closed_loop_table(rows: pd.DataFrame) -> pd.DataFrame:
+    """Per generator and loop mode (rows), at each plant height ratio: whether every
+    scenario's plant survived, and the worst realized ZMP error and CoM deviation [mm]
+    over the scenarios (columns 'x0.9 survived', ...)."""
+    rows = with_plant_scale(rows)
+    parts = []
+    for scale, sel in rows.groupby("plant_scale"):
+        grouped = sel.groupby(["generator", "loop"])
+        part = pd.DataFrame({"survived": grouped["survived"].agg(lambda v: bool(v.all()))})
+        for column in ("zmp_realized_max_m", "com_deviation_max_m"):
+            part[CLOSED[column]] = grouped[column].max() * MM
+        part.columns = [f"x{scale:g} {c}" for c in part.columns]
+        parts.append(part)
+    return pd.concat(parts, axis=1).reset_index()
+
+
 def build(rows: pd.DataFrame, ctx: SectionContext, spec: ReportSpec) -> list[Block]:
     ok = ok_rows(rows)
     if ok.empty or ok["design_com_height_m"].isna().all():
         return [Text("No model-error run completed here.")]
-    ok = with_scale(ok)
+    closed = ok[ok["loop"].fillna("open") != "open"] if "loop" in ok else ok.iloc[:0]
+    ok = with_scale(ok.drop(closed.index))
+    out = _open_blocks(ok, ctx)
+    for convention in CONVENTIONS:
+        sel = closed[closed["scenario"].map(convention_of) == convention]
+        if sel.empty:
+            continue
+        n_sc = sel["scenario"].map(lambda s: s.split("+")[0]).nunique()
+        out.append(
+            Table(
+                f"Closed loop on {convention} references (worst of {n_sc} walk(s)): the plant's "
+                "CoM height as a ratio of the height every generator and the stabilizer are "
+                "designed at; survived, realized ZMP max [mm] (the applied ZMP against the "
+                "reference) and the CoM's largest deviation [mm] from the same loop on the "
+                "true plant.",
+                closed_loop_table(sel).round(3),
+            )
+        )
+        out.append(Text(_closed_prose(with_plant_scale(sel), convention)))
+    return out
+
+
+def _open_blocks(ok: pd.DataFrame, ctx: SectionContext) -> list[Block]:
+    """The open-loop part: errors against the design height ratio, per convention."""
+    if ok.empty:
+        return []
     errors = {c: t for c, t in ERRORS.items() if ok[c].notna().any()}
     out: list[Block] = []
     for convention in CONVENTIONS:
@@ -100,5 +162,47 @@ def _prose(worst: pd.DataFrame, convention: str, errors: dict[str, str]) -> str:
             f" On the robot the design height moves the multibody ZMP error by up to "
             f"{fmt_mm(moved)} over the scales; it is smallest at scale {common:g} for "
             f"{int((best == common).sum())} of {len(best)} generators."
+        )
+    return text
+
+
+def _closed_prose(rows: pd.DataFrame, convention: str) -> str:
+    """What the closed-loop rows of one convention say, from their numbers."""
+    rows = rows[rows["plant_scale"] != 1.0]
+    if rows.empty:
+        return f"On {convention} references no closed-loop run had a plant of another height."
+    lines = rows["generator"] + " (" + rows["loop"] + ")"
+    fell = sorted(set(lines[~rows["survived"].astype(bool)]))
+    scales = " and ".join(f"x{s:g}" for s in sorted(rows["plant_scale"].unique()))
+    text = (
+        f"On {convention} references every closed loop survives the plant at {scales} the "
+        "design CoM height."
+        if not fell
+        else f"On {convention} references {', '.join(f'`{f}`' for f in fell)} fall(s) on a "
+        "plant of another height."
+    )
+    standing = rows[rows["survived"].astype(bool)]
+    for column, what in (
+        ("zmp_realized_max_m", "realized ZMP error"),
+        ("com_deviation_max_m", "CoM deviation from the true plant's loop"),
+    ):
+        values = standing[column].dropna()
+        if values.empty:
+            continue
+        worst = standing.loc[values.idxmax()]
+        best = standing.loc[values.idxmin()]
+        text += (
+            f" The {what} ranges from {fmt_mm(values.min())} (`{best.generator}`, "
+            f"{best.loop}, x{best.plant_scale:g}) to {fmt_mm(values.max())} "
+            f"(`{worst.generator}`, {worst.loop}, x{worst.plant_scale:g})."
+        )
+    modes = standing.pivot_table(
+        index=["generator", "scenario"], columns="loop", values="zmp_realized_max_m"
+    ).dropna()
+    if {"stabilizer", "feedback"} <= set(modes.columns) and len(modes):
+        smaller = int((modes["feedback"] < modes["stabilizer"]).sum())
+        text += (
+            f" Feedback gives a smaller realized ZMP error than the stabilizer in {smaller} of "
+            f"{len(modes)} runs where a generator has both."
         )
     return text
