@@ -10,10 +10,12 @@ import pandas as pd
 import pytest
 
 from zmpbench.cli import main
+from zmpbench.disturbances import Disturbances, parse_disturbances
 from zmpbench.errors import ExperimentError, UsageError
 from zmpbench.experiments import find_experiments_dir, load_experiment
 from zmpbench.loop import bisect_largest, run_loop, survived
 from zmpbench.model import CartTable
+from zmpbench.plant import DcmLaw, Lipm, close_loop
 from zmpbench.push import (
     DIRECTIONS,
     FeedbackKicks,
@@ -23,6 +25,7 @@ from zmpbench.push import (
     kick_text,
     kick_time,
     push_settings,
+    viability_bounds,
 )
 from zmpbench.registry import make
 from zmpbench.report.context import SectionContext
@@ -99,6 +102,59 @@ def test_the_survival_boundary_is_monotone(walk, loop, gid, push):
     kick_max, trials = bisect_largest(kicks.survives, 2.0, RESOLUTION_M_S)
     assert 0 < kick_max < 2.0 and trials == 9  # 2 m/s, then 2 / 2^8 < 0.01 m/s
     _boundary_holds(walk, loop, gid, kick_max, t_s, direction)
+
+
+def _excess(rows: list, viable: list, w: float, k0: int) -> np.ndarray:
+    """Per tick from k0: how far the plant's DCM is beyond its worst viability half-plane."""
+    out = []
+    for k in range(k0, len(rows)):
+        cx, cy, vx, vy = rows[k][:4]
+        xx, xy = cx + vx / w, cy + vy / w
+        out.append(max(nx * xx + ny * xy - h for nx, ny, h in viable[k]))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("gid", ["exact", "kajita-preview"])
+def test_viability_is_necessary_for_survival(walk, gid):
+    """Full runs (no guide) kicked forward and outward at several speeds: a run whose
+    plant DCM ever leaves the viability bounds after the kick does not survive, and every
+    run that survives stays inside them (the undisturbed one among them)."""
+    pattern = run(make(gid), walk, MODEL)
+    law = DcmLaw(pattern.com, MODEL.omega, MODEL.omega2, 1.0 + 3.0 / MODEL.omega)
+    plant = Lipm.of(MODEL)
+    viable = viability_bounds(walk, plant)
+    push = Push("forward", "single")
+    t_s = kick_time(walk.plan, push)
+    calm, _ = close_loop(walk, plant, pattern.com[0], law, Disturbances(), 0)
+    assert _excess(calm.rows, viable, plant.omega, 0).max() <= 0
+    seen = set()
+    for direction in ((1.0, 0.0), (0.0, 1.0)):
+        for speed in (0.1, 0.3, 0.5, 0.8, 1.5):
+            kick = parse_disturbances([kick_text(t_s, direction, speed)])
+            record, _ = close_loop(walk, plant, pattern.com[0], law, kick, 0)
+            k0 = int(math.ceil(t_s / walk.dt_s - 1e-9))
+            ok = record.fall_index is None and survived_rows(record.rows, walk)
+            doomed = bool((_excess(record.rows, viable, plant.omega, k0) > 0).any())
+            assert not (ok and doomed), (direction, speed)
+            seen.add(ok)
+    assert seen == {True, False}  # both outcomes were exercised
+
+
+def survived_rows(rows: list, walk) -> bool:
+    cx, cy, vx, vy = rows[-1][:4]
+    end = np.abs([cx - walk.zmp[-1, 0], cy - walk.zmp[-1, 1]]).max()
+    return bool(end <= 0.05 and max(abs(vx), abs(vy)) <= 0.05)
+
+
+def test_a_trial_that_cannot_survive_stops_at_the_kick(walk):
+    """A kick far beyond what the feet can absorb stops as a fall at the kick's tick."""
+    pattern = run(make("exact"), walk, MODEL)
+    push = Push("forward", "single")
+    kicks = StabilizerKicks(pattern, walk, MODEL, 3.0, kick_time(walk.plan, push), (1.0, 0.0))
+    controller, start = kicks._restore()
+    kick = parse_disturbances([kick_text(kicks.t_s, kicks.direction, 2.0)])
+    record, _ = kicks._loop(controller, kick, start, guide=kicks.guide)
+    assert record.fall_index == kicks.k and len(record.rows) == kicks.k
 
 
 def test_bisection_brackets_a_threshold():

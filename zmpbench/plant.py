@@ -202,6 +202,10 @@ class Guide:
     states: list
     stray_m: float = 1.0
     recovered: float = 1e-3
+    #: per tick, half-planes (nx, ny, h) that the plant's DCM c + c'/w_p must satisfy for
+    #: the run to be able to survive (:func:`zmpbench.push.viability_bounds`), or None: from
+    #: the kick's tick on, a DCM outside one stops the loop as a fall
+    viable: list | None = None
 
 
 @dataclass
@@ -238,7 +242,9 @@ def close_loop(
     guide : the undisturbed loop to stop against (a push bisection's trials,
     :class:`Guide`): after the kick's tick the loop stops as a fall where the plant's CoM
     strays beyond ``guide.stray_m`` from it, and as recovered (``recovered_index``) where
-    its CoM and velocity are back within ``guide.recovered`` of it.
+    its CoM and velocity are back within ``guide.recovered`` of it; from the kick's tick
+    on, also as a fall where the plant's DCM leaves ``guide.viable`` (it can no longer
+    survive, whatever the commands).
     """
     n = reference.n
     ch, sh, wp = plant.transition()
@@ -273,6 +279,8 @@ def close_loop(
     clock = time.perf_counter_ns
     last = n if stop_at is None else stop_at
     guided_from = n if guide is None else (kick_at or 0) + 1
+    viable = None if guide is None else guide.viable
+    viable_from = n if viable is None else kick_at or 0
     # stabilizer mode is timed as a whole (a clock per tick would cost a tenth of it);
     # feedback mode per tick, less the generator's call
     t_start = clock()
@@ -285,6 +293,16 @@ def close_loop(
             vy += ky
         if delay:  # the true states so far, what a delayed measurement reads
             history.append((cx, cy, vx, vy, wp2 * (cx - pxp), wp2 * (cy - pyp)))
+        if k >= viable_from:
+            xx, xy = cx + vx / wp, cy + vy / wp
+            for nx, ny, h in viable[k]:
+                if nx * xx + ny * xy > h:
+                    break
+            else:
+                nx = None
+            if nx is not None:
+                record.fall_index = k
+                break
         if k >= guided_from:
             gx, gy, gvx, gvy = guide.states[k]
             d2 = (cx - gx) ** 2 + (cy - gy) ** 2

@@ -206,6 +206,45 @@ def _ends_standing(rows: list, reference: Reference) -> bool:
     )
 
 
+#: the directions of the viability half-planes (:func:`viability_bounds`)
+VIABILITY_DIRECTIONS = 16
+#: a DCM must be this far [m] beyond a viability half-plane to stop a trial (rounding, and
+#: the projection's tolerance)
+VIABILITY_MARGIN_M = 1e-9
+
+
+def viability_bounds(
+    reference: Reference, plant: Lipm, directions: int = VIABILITY_DIRECTIONS
+) -> list[tuple[tuple[float, float, float], ...]]:
+    """Per tick k, half-planes (nx, ny, h_k(n)) that the plant's DCM xi_k = c + c'/w_p at
+    the start of tick k satisfies in every run that survives from there
+    (docs/methods.md#push-recovery).
+
+    With the ZMP p_j held in the support polygon S_j over tick j, xi_j = a xi_(j+1) +
+    (1 - a) p_j, a = exp(-w_p T); so n . xi_k <= h_k(n) with h_k = (1 - a) h_(S_k) + a
+    h_(k+1) and h_(S) the support function of S (the largest n . v over its vertices). At
+    the last tick survival (:func:`zmpbench.loop.survived`) bounds xi within 0.05 m (1 +
+    1/w_p) of the final ZMP on each axis: h_(n-1)(n) = n . p_final + 0.05 (1 + 1/w_p)
+    (|nx| + |ny|). A DCM beyond one half-plane cannot survive, whatever the controller
+    commands: a trial stops there as a fall, with the answer it would have reached.
+    ``directions`` unit normals evenly spaced (the axes among them).
+    """
+    angles = np.arange(directions) * (2.0 * np.pi / directions)
+    normals = np.column_stack([np.cos(angles), np.sin(angles)])  # (D, 2)
+    support = np.array([(np.asarray(p) @ normals.T).max(axis=0) for p in reference.polygons])
+    per_tick = support[reference.polygon_index]  # (n, D)
+    w = plant.omega
+    a = math.exp(-w * plant.dt_s)
+    box = SURVIVE_POSITION_M + SURVIVE_VELOCITY_M_S / w
+    h = np.empty_like(per_tick)
+    h[-1] = normals @ reference.zmp[-1] + box * np.abs(normals).sum(axis=1)
+    for k in range(reference.n - 2, -1, -1):
+        h[k] = (1.0 - a) * per_tick[k] + a * h[k + 1]
+    h += VIABILITY_MARGIN_M
+    nx, ny = normals[:, 0].tolist(), normals[:, 1].tolist()
+    return [tuple(zip(nx, ny, row, strict=True)) for row in h.tolist()]
+
+
 class Kicks:
     """Kicks at tick ``k`` of one loop, each trial resumed from the undisturbed loop's
     state at ``k`` and stopped against it (:class:`zmpbench.plant.Guide`): a fall where the
@@ -226,7 +265,8 @@ class Kicks:
         self._save(controller, start)
         record, _ = self._loop(controller, Disturbances(), start)
         self.calm_ok = record.fall_index is None and _ends_standing(record.rows, reference)
-        self.guide = Guide([r[:4] for r in record.rows], FALL_M, RECOVERED_M)
+        viable = viability_bounds(reference, self.plant)
+        self.guide = Guide([r[:4] for r in record.rows], FALL_M, RECOVERED_M, viable)
 
     def survives(self, speed_m_s: float) -> bool:
         """Whether the loop kicked with ``speed_m_s`` along the direction survives."""
@@ -378,6 +418,7 @@ __all__ = [
     "Push",
     "StabilizerKicks",
     "check_push",
+    "viability_bounds",
     "kick_direction",
     "kick_text",
     "kick_time",
