@@ -178,6 +178,30 @@ def test_the_timing_section_says_mean_of_two_and_flags_the_noise(tmp_path):
     assert (tmp_path / "tm" / "pareto.png").exists()
 
 
+def test_the_timing_section_sets_the_closed_loop_cost_beside_the_open_loop(tmp_path):
+    """Closed-loop rows stay out of the open-loop tables and get the loop's own cost per
+    tick beside the same generator's open-loop per tick."""
+    common = {"params": "{}", "compute_ms": 5.0, "setup_ms": 1.0, "com_max_m": 0.001}
+    runs = [
+        {"generator": "a", "scenario": "s1", "step_us_median": 2.0, "loop": "open", **common},
+        {"generator": "a", "scenario": "s1", "step_us_median": 2.0, "loop": "stabilizer",
+         "plant_us_median": 1.5, **common},
+        {"generator": "a", "scenario": "s1", "step_us_median": 2.5, "loop": "feedback",
+         "plant_us_median": 3.0, **common},
+    ]  # fmt: skip
+    rows = rows_of(*runs, experiment="tm")
+    ctx = SectionContext("tm", "t", "d", tmp_path)
+    blocks = timing.build(rows, ctx, ReportSpec(builder="timing", baseline="x"))
+    cost = next(b.frame for b in blocks if "Closed loop" in getattr(b, "title", ""))
+    cost = cost.set_index("loop")
+    assert cost.loc["stabilizer", "loop per tick [us]"] == pytest.approx(1.5)
+    assert cost.loc["feedback", "generator per tick [us]"] == pytest.approx(2.5)
+    assert (cost["open loop per tick [us]"] == 2.0).all()
+    compute = next(b.frame for b in blocks if "Compute per generator" in getattr(b, "title", ""))
+    assert len(compute) == 1  # the open-loop row alone
+    assert any("adds 1.5 to 3 us per tick" in getattr(b, "text", "") for b in blocks)
+
+
 def test_the_timing_section_lists_every_experiments_wall_time_when_rows_record_it(tmp_path):
     """The per-experiment table reads every reported row (not only the section's) and adds
     up; rows that do not record their wall time add no table (an older results file

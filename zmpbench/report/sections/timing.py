@@ -49,6 +49,8 @@ def _with_spread(rows: pd.DataFrame) -> pd.DataFrame:
 
 def build(rows: pd.DataFrame, ctx: SectionContext, spec: ReportSpec) -> list[Block]:
     ok = _with_spread(ok_rows(rows))
+    closed = ok[ok["loop"].fillna("open") != "open"] if "loop" in ok else ok.iloc[:0]
+    ok = ok.drop(closed.index)
     if ok.empty:
         return [Text("No completed runs.")]
     n_sc = ok["scenario"].nunique()
@@ -100,7 +102,58 @@ def build(rows: pd.DataFrame, ctx: SectionContext, spec: ReportSpec) -> list[Blo
             table,
         )
     )
-    return out + _pareto_blocks(ok, ctx, spec, n_sc) + wall_time_blocks(ctx)
+    return (
+        out
+        + closed_loop_blocks(closed, ok)
+        + _pareto_blocks(ok, ctx, spec, n_sc)
+        + wall_time_blocks(ctx)
+    )
+
+
+def closed_loop_cost(closed: pd.DataFrame, opened: pd.DataFrame) -> pd.DataFrame:
+    """Per generator and loop mode of the closed-loop rows: the loop's own time per tick
+    (plant, projection and stabilizer: ``plant_us_median``) and the generator's per tick
+    (``step_us_median``: in stabilizer mode its open-loop pattern's; in feedback mode its
+    call on the measured state), with the same generator's open-loop per tick at the same
+    preview beside them; medians over the scenarios [us]."""
+    cost = closed.groupby(["generator", "loop", "preview_s"], dropna=False).agg(
+        loop_us=("plant_us_median", "median"), generator_us=("step_us_median", "median")
+    )
+    base = opened.groupby(["generator", "preview_s"], dropna=False)["step_us_median"].median()
+    cost = cost.reset_index()
+    keys = list(zip(cost["generator"], cost["preview_s"], strict=True))
+    cost["open_loop_us"] = [base.get(key, np.nan) for key in keys]
+    return cost.rename(
+        columns={
+            "loop_us": "loop per tick [us]",
+            "generator_us": "generator per tick [us]",
+            "open_loop_us": "open loop per tick [us]",
+        }
+    )
+
+
+def closed_loop_blocks(closed: pd.DataFrame, opened: pd.DataFrame) -> list[Block]:
+    """The closed loop's cost per tick over the open-loop run (:func:`closed_loop_cost`)."""
+    if closed.empty or closed["plant_us_median"].isna().all():
+        return []
+    cost = closed_loop_cost(closed, opened)
+    loop_us = cost["loop per tick [us]"].dropna()
+    text = (
+        f"The closed loop adds {loop_us.min():.2g} to {loop_us.max():.2g} us per tick to the "
+        "open-loop run: the plant's exact integration, the projection of the command onto "
+        "the support polygon and, in stabilizer mode, the DCM law (in feedback mode the "
+        "measured state handed to the generator and its answer checked), timed without "
+        "the generator's call."
+    )
+    return [
+        Table(
+            "Closed loop: the loop's own time per tick (plant, projection, stabilizer) beside "
+            "the generator's, and the same generator's per tick in open loop; medians over "
+            "the scenarios.",
+            cost.round(3),
+        ),
+        Text(text),
+    ]
 
 
 def wall_time_blocks(ctx: SectionContext) -> list[Block]:
