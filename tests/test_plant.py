@@ -109,3 +109,16 @@ def test_a_reference_without_polygons_has_no_projector(ramped):
     csv = reference_from_array(ramped.t, ramped.zmp)
     with pytest.raises(ValueError, match="no support polygons"):
         SupportProjector(csv)
+
+
+def test_a_copied_reference_shares_its_projector(ramped):
+    """Push trials deep-copy the generator with its reference: the projector, made once
+    per reference and never changed, is shared rather than copied."""
+    import copy
+
+    from zmpbench.plant import projector_of
+
+    projector = projector_of(ramped)
+    twin = copy.deepcopy(ramped)
+    assert projector_of(twin) is projector
+    assert twin.zmp is not ramped.zmp

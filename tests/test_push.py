@@ -157,6 +157,43 @@ def test_a_trial_that_cannot_survive_stops_at_the_kick(walk):
     assert record.fall_index == kicks.k and len(record.rows) == kicks.k
 
 
+def test_push_jobs_of_one_walk_share_the_pattern(tmp_path, monkeypatch):
+    """In a run's shared folder the second push job of a generator on a walk reuses the
+    first one's pattern (one pattern computed), and its row is the same as computed alone."""
+    import zmpbench.push as push_module
+    from zmpbench.bench import evaluate
+    from zmpbench.shared import SHARED_DIR_ENV, shared_folder
+
+    monkeypatch.delenv(SHARED_DIR_ENV, raising=False)
+    exp = load_experiment(find_experiments_dir() / "push-recovery.toml", quick=False)
+    jobs = [j for j in exp.jobs if j.generator == "kajita-preview" and j.loop == "stabilizer"]
+    jobs = [j for j in jobs if j.scenario.startswith("straight-v1:ramped")][:2]
+    alone = [evaluate(j) for j in jobs]  # no folder: each computes its own
+    calls = []
+    monkeypatch.setattr(push_module, "run", lambda *a: calls.append(1) or run(*a))
+    with shared_folder() as folder:
+        assert folder.is_dir()
+        rows = [evaluate(j) for j in jobs]
+    assert not folder.exists() and SHARED_DIR_ENV not in __import__("os").environ
+    assert len(calls) == 1
+    for a, b in zip(alone, rows, strict=True):
+        assert a["status"] == b["status"] == "ok"
+        assert a["kick_max_m_s"] == b["kick_max_m_s"] and a["kick_trials"] == b["kick_trials"]
+
+
+def test_shared_values_are_computed_once_per_folder(tmp_path, monkeypatch):
+    from zmpbench.shared import SHARED_DIR_ENV, shared
+
+    monkeypatch.delenv(SHARED_DIR_ENV, raising=False)
+    assert shared("k", lambda: 1) == (1, True) and shared("k", lambda: 2) == (2, True)
+    monkeypatch.setenv(SHARED_DIR_ENV, str(tmp_path))
+    assert shared("k", lambda: np.arange(3))[1]
+    value, computed = shared("k", lambda: None)
+    assert not computed and list(value) == [0, 1, 2]
+    assert shared("other", lambda: lambda: 0)[1]  # unpicklable: computed, not stored
+    assert shared("other", lambda: 5) == (5, True)
+
+
 def test_bisection_brackets_a_threshold():
     """On a step function the answer is within the resolution below the threshold."""
     for threshold in (0.0, 0.123, 1.0, 1.999):

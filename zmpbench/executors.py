@@ -27,6 +27,7 @@ from typing import Any
 from zmpbench.bench import Job, evaluate, failed_row, reference_and_exact
 from zmpbench.errors import MissingDependency
 from zmpbench.optional import import_optional, install_hint
+from zmpbench.shared import shared_folder
 
 #: default per-run time limit [s]; the longest built-in run takes a few seconds
 DEFAULT_TIMEOUT_S = 600.0
@@ -172,7 +173,10 @@ class LocalExecutor:
         self.fresh_all = fresh_all
 
     def map_unordered(self, jobs: Iterable[Job]) -> Generator[dict[str, Any], None, None]:
-        pending = list(jobs)
+        with shared_folder():  # what one job computes for the others (zmpbench.shared)
+            yield from self._map(list(jobs))
+
+    def _map(self, pending: list[Job]) -> Generator[dict[str, Any], None, None]:
         prewarm([j for j in pending if not (self.fresh_all or j.fresh_process)])
         pending.reverse()
         running: list[_ForkedRun | _FreshRun] = []

@@ -125,6 +125,11 @@ class SupportProjector:
         self.planes = [prepared[i][0] for i in index]
         self.segments = [prepared[i][1] for i in index]
 
+    def __deepcopy__(self, memo: dict) -> SupportProjector:
+        """Itself: it never changes once made, and a push trial copies the generator, and
+        with it the reference this projector is kept on, many times."""
+        return self
+
     def project(self, k: int, x: float, y: float) -> tuple[float, float, bool]:
         """The projection (x, y) [m] of the point (x, y) onto tick k's support polygon, and
         whether it moved (the command was saturated)."""

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import json
 import math
 import time
 from dataclasses import dataclass
@@ -36,6 +37,7 @@ from zmpbench.plans import FootstepPlan
 from zmpbench.plant import FALL_M, DcmLaw, Guide, Lipm, LoopState, close_loop, kick_tick
 from zmpbench.reference import Reference
 from zmpbench.runner import OnlineTicks, check_tick, run
+from zmpbench.shared import shared
 
 #: kick directions, relative to the stance foot: along its heading, against it, away from
 #: the other foot across it, toward the other foot
@@ -376,6 +378,7 @@ def push_row(
     )
     model = job.design_model or job.model
     t0 = time.perf_counter()
+    pattern_ms = 0.0
     if job.loop == "feedback":
         if not has_feedback(generator):
             row.update(
@@ -385,12 +388,18 @@ def push_row(
             )
             return row
         make_kicks = functools.partial(FeedbackKicks, make_fresh, reference, model)
-    else:
-        pattern = run(generator, reference, model)
+    else:  # the pattern, shared by the jobs of every direction and phase (zmpbench.shared)
+        key = json.dumps(
+            ["pattern", job.generator, job.params, job.scenario, repr(model)], sort_keys=True
+        )
+        pattern, _ = shared(key, lambda: run(generator, reference, model))
         row.update(preview_samples=pattern.preview_samples, extras=pattern.extras)
         if not pattern.ok:
             row.update(status=pattern.status, error=pattern.error)
             return row
+        steps = 0.0 if pattern.step_s is None else float(np.sum(pattern.step_s))
+        pattern_ms = (pattern.setup_s + steps) * 1e3
+        t0 = time.perf_counter()
         make_kicks = functools.partial(StabilizerKicks, pattern, reference, model, job.k_xi)
     try:
         kicks = make_kicks(t_s, direction)
@@ -405,7 +414,7 @@ def push_row(
         status="ok",
         kick_max_m_s=kick_max,
         kick_trials=trials,
-        compute_ms=(time.perf_counter() - t0) * 1e3,
+        compute_ms=pattern_ms + (time.perf_counter() - t0) * 1e3,
     )
     return row
 
