@@ -319,3 +319,34 @@ def test_a_plant_of_another_height_has_its_own_omega(ramped, model, exact_patter
     assert np.abs(traj.undisturbed_com - calm.com[:, 0]).max() <= 1e-12 * scale_m
     deviation = np.linalg.norm(traj.com[:, 0] - calm.com[:, 0], axis=1).max()
     assert deviation > 1e-4  # the wrong height moves the CoM, and the row measures it
+
+
+def test_feedback_rows_share_the_undisturbed_loop_of_their_walk(ramped, monkeypatch):
+    """Two disturbances of one walk in feedback mode: in a run's shared folder the
+    undisturbed loop is run once, and each row's CoM deviation is against it, the same as
+    that of run_loop's own comparison."""
+    import zmpbench.bench as bench
+    from zmpbench.shared import SHARED_DIR_ENV, shared_folder
+
+    monkeypatch.delenv(SHARED_DIR_ENV, raising=False)
+    scenarios = ["straight:ramped+delay:2", "straight:ramped+kick@5.35:0.2,0"]
+    jobs = [Job("t", s, "kajita-preview", loop="feedback") for s in scenarios]
+    calls = []
+    original_run_loop = bench.run_loop
+
+    def counted(generator, reference, model, loop, disturbances, *a, **k):
+        calls.append(bool(disturbances))
+        return original_run_loop(generator, reference, model, loop, disturbances, *a, **k)
+
+    monkeypatch.setattr(bench, "run_loop", counted)
+    with shared_folder():
+        rows = [evaluate(j) for j in jobs]
+    assert calls.count(False) == 1 and calls.count(True) == 2
+    for scenario, row in zip(scenarios, rows, strict=True):
+        reference = get_scenario(scenario)
+        traj = run_loop(
+            make("kajita-preview"), reference, None, "feedback",
+            scenario_disturbances(scenario), undisturbed=make("kajita-preview"),
+        )  # fmt: skip
+        dev = np.linalg.norm(traj.com[:, 0] - traj.undisturbed_com, axis=1).max()
+        assert row["com_deviation_max_m"] == pytest.approx(dev, rel=1e-12, abs=1e-15)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import json
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
@@ -19,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from zmpbench import __version__
-from zmpbench.disturbances import KINDS
-from zmpbench.errors import MissingDependency, OutOfReach, ParameterError
+from zmpbench.disturbances import KINDS, Disturbances
+from zmpbench.errors import MissingDependency, OutOfReach, ParameterError, ZmpBenchError
 from zmpbench.generators.base import zero_kinds
 from zmpbench.generators.exact import exact_com
 from zmpbench.loop import run_loop
@@ -40,7 +41,8 @@ from zmpbench.reference import Reference
 from zmpbench.registry import make
 from zmpbench.results import params_json, run_key
 from zmpbench.runner import PARAMETER_ERROR, check_preview, run
-from zmpbench.scenarios import get_scenario, scenario_disturbances
+from zmpbench.scenarios import get_scenario, parse_scenario, scenario_disturbances
+from zmpbench.shared import shared
 from zmpbench.trajectory import Trajectory, save_trajectory
 
 
@@ -245,12 +247,9 @@ def _evaluate_closed(
     if job.design_model is not None and disturbances.height_m is None:
         given = tuple(k for k in KINDS if k in (*disturbances.given, "height"))
         disturbances = replace(disturbances, height_m=job.model.com_height_m, given=given)
-    undisturbed = None
-    if job.loop == "feedback" and disturbances:
-        undisturbed = make(job.generator, **job.params)
-    traj = run_loop(
-        generator, reference, design, job.loop, disturbances, job.k_xi, undisturbed=undisturbed
-    )
+    traj = run_loop(generator, reference, design, job.loop, disturbances, job.k_xi)
+    if job.loop == "feedback" and disturbances and traj.ok:
+        traj.undisturbed_com = undisturbed_feedback(job, reference, design)
     row["n_samples"] = reference.n
     row["preview_samples"] = traj.preview_samples
     row["preview_s"] = traj.preview_samples * job.model.dt_s
@@ -269,6 +268,28 @@ def _evaluate_closed(
             series["zmp_applied"] = traj.zmp_applied
             row["trajectory_file"] = save_run_trajectory(traj, reference, job, series)
     return row
+
+
+def undisturbed_feedback(job: Job, reference: Reference, design: CartTable) -> np.ndarray | None:
+    """The CoM (n, 2) [m] of ``job``'s generator in feedback mode on its walk without any
+    disturbance (on the design model's plant), or None where that run fails: the same for
+    every disturbance of the walk, so computed once per local run (:mod:`zmpbench.shared`)."""
+    try:
+        calm = str(replace(parse_scenario(job.scenario), disturbances=Disturbances()))
+    except ZmpBenchError:
+        calm = None
+
+    def compute() -> np.ndarray | None:
+        fresh = make(job.generator, **job.params)
+        base = run_loop(fresh, reference, design, "feedback", Disturbances(), job.k_xi)
+        return base.com[:, 0].copy() if base.ok else None
+
+    if calm is None:
+        return compute()
+    key = json.dumps(
+        ["undisturbed feedback", job.generator, job.params, calm, repr(design)], sort_keys=True
+    )
+    return shared(key, compute)[0]
 
 
 def save_run_trajectory(
