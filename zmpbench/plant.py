@@ -149,6 +149,9 @@ def projector_of(reference: Reference) -> SupportProjector:
 
 
 # -- the plant in the loop ---------------------------------------------------------------
+#: stabilizer mode: ticks timed together (a power of 2), each getting their mean time
+TIMED_CHUNK = 64
+
 #: a fall: the plant's CoM further than this [m] from the pattern's (2-D norm)
 FALL_M = 1.0
 
@@ -286,9 +289,11 @@ def close_loop(
     guided_from = n if guide is None else (kick_at or 0) + 1
     viable = None if guide is None else guide.viable
     viable_from = n if viable is None else kick_at or 0
-    # stabilizer mode is timed as a whole (a clock per tick would cost a tenth of it);
-    # feedback mode per tick, less the generator's call
+    # stabilizer mode is timed over chunks of TIMED_CHUNK ticks (a clock per tick would
+    # cost a tenth of what it measures; the median over chunks keeps a chunk in which the
+    # process was preempted out); feedback mode per tick, less the generator's call
     t_start = clock()
+    chunk = TIMED_CHUNK - 1
     k = k0
     for k in range(k0, last):
         if law is None:
@@ -361,10 +366,14 @@ def close_loop(
         pxp, pyp = px, py
         if law is None:
             loop_ns.append(clock() - t0 - (t2 - t1))
-    if law is not None:  # the mean over the ticks of this call
+        elif k & chunk == chunk:  # each tick of the chunk gets its mean
+            t0 = clock()
+            ticks = len(rows) - len(loop_ns)
+            loop_ns.extend([(t0 - t_start) / ticks] * ticks)
+            t_start = t0
+    if law is not None and len(rows) > len(loop_ns):  # the ticks after the last chunk
         ticks = len(rows) - len(loop_ns)
-        if ticks:
-            loop_ns.extend([(clock() - t_start) / ticks] * ticks)
+        loop_ns.extend([(clock() - t_start) / ticks] * ticks)
     return record, LoopState(last, (cx, cy, vx, vy), (pxp, pyp), history, record)
 
 
