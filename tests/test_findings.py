@@ -129,3 +129,15 @@ def test_every_divergence_is_named_with_its_runs():
     assert any("`d` (up to 200 m)" in getattr(b, "text", "") for b in blocks)
     calm = rows.assign(zmp_realized_max_m=0.05)
     assert findings.failure_modes(calm, exps).empty
+
+
+def test_the_model_error_criterion_reads_the_open_loop_rows():
+    from zmpbench.report.criteria import model_error_values
+
+    rows = rows_of(
+        {"generator": "a", "scenario": "straight:ramped", "zmp_realized_max_m": 0.002,
+         "loop": "open"},
+        {"generator": "a", "scenario": "straight:ramped+height:0.7", "zmp_realized_max_m": 0.05,
+         "loop": "stabilizer"},
+    )  # fmt: skip
+    assert model_error_values(rows).loc["a", "value"] == pytest.approx(0.002)

@@ -139,7 +139,10 @@ def multibody_values(rows: pd.DataFrame) -> pd.DataFrame:
 
 def model_error_values(rows: pd.DataFrame) -> pd.DataFrame:
     """Per generator: the worst realized ZMP error over every design height and ramped
-    scenario (the true model's included)."""
+    scenario (the true model's included), in open loop (the closed-loop rows, a plant of
+    another height, are the experiment's section's)."""
+    if "loop" in rows:
+        rows = rows[rows["loop"].fillna("open") == "open"]
     return _worst("zmp_realized_max_m", "ramped")(rows)
 
 
