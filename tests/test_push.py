@@ -110,7 +110,8 @@ def _excess(rows: list, viable: list, w: float, k0: int) -> np.ndarray:
     for k in range(k0, len(rows)):
         cx, cy, vx, vy = rows[k][:4]
         xx, xy = cx + vx / w, cy + vy / w
-        out.append(max(nx * xx + ny * xy - h for nx, ny, h in viable[k]))
+        bounds = zip(viable.normals, viable.bounds[k], strict=True)
+        out.append(max(nx * xx + ny * xy - h for (nx, ny), h in bounds))
     return np.array(out)
 
 

@@ -201,6 +201,16 @@ class LoopRecord:
 
 
 @dataclass(frozen=True)
+class Viability:
+    """Half-planes n . xi <= h_k(n) per tick k on the plant's DCM (:func:`zmpbench.push.
+    viability_bounds`): ``normals`` the unit normals (nx, ny), ``bounds[k]`` the h_k of
+    each [m] (one tuple per tick: few objects, cheap to build in a forked job)."""
+
+    normals: tuple
+    bounds: list
+
+
+@dataclass(frozen=True)
 class Guide:
     """The undisturbed loop a disturbed one is stopped against: ``states`` per tick
     (c_x, c_y, c'_x, c'_y) [m, m/s] of the undisturbed run (as many as it integrated);
@@ -210,10 +220,10 @@ class Guide:
     states: list
     stray_m: float = 1.0
     recovered: float = 1e-3
-    #: per tick, half-planes (nx, ny, h) that the plant's DCM c + c'/w_p must satisfy for
-    #: the run to be able to survive (:func:`zmpbench.push.viability_bounds`), or None: from
-    #: the kick's tick on, a DCM outside one stops the loop as a fall
-    viable: list | None = None
+    #: half-planes per tick that the plant's DCM c + c'/w_p must satisfy for the run to be
+    #: able to survive (:class:`Viability`), or None: from the kick's tick on, a DCM
+    #: outside one stops the loop as a fall
+    viable: Viability | None = None
 
 
 @dataclass
@@ -289,6 +299,8 @@ def close_loop(
     guided_from = n if guide is None else (kick_at or 0) + 1
     viable = None if guide is None else guide.viable
     viable_from = n if viable is None else kick_at or 0
+    if viable is not None:
+        normals, viable = viable.normals, viable.bounds
     # stabilizer mode is timed over chunks of TIMED_CHUNK ticks (a clock per tick would
     # cost a tenth of what it measures; the median over chunks keeps a chunk in which the
     # process was preempted out); feedback mode per tick, less the generator's call
@@ -305,12 +317,12 @@ def close_loop(
             history.append((cx, cy, vx, vy, wp2 * (cx - pxp), wp2 * (cy - pyp)))
         if k >= viable_from:
             xx, xy = cx + vx / wp, cy + vy / wp
-            for nx, ny, h in viable[k]:
+            for (nx, ny), h in zip(normals, viable[k], strict=True):
                 if nx * xx + ny * xy > h:
                     break
             else:
-                nx = None
-            if nx is not None:
+                h = None
+            if h is not None:
                 record.fall_index = k
                 break
         if k >= guided_from:

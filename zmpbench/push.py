@@ -34,7 +34,16 @@ from zmpbench.loop import (
     bisect_largest,
 )
 from zmpbench.plans import FootstepPlan
-from zmpbench.plant import FALL_M, DcmLaw, Guide, Lipm, LoopState, close_loop, kick_tick
+from zmpbench.plant import (
+    FALL_M,
+    DcmLaw,
+    Guide,
+    Lipm,
+    LoopState,
+    Viability,
+    close_loop,
+    kick_tick,
+)
 from zmpbench.reference import Reference
 from zmpbench.runner import OnlineTicks, check_tick, run
 from zmpbench.shared import shared
@@ -217,8 +226,8 @@ VIABILITY_MARGIN_M = 1e-9
 
 def viability_bounds(
     reference: Reference, plant: Lipm, directions: int = VIABILITY_DIRECTIONS
-) -> list[tuple[tuple[float, float, float], ...]]:
-    """Per tick k, half-planes (nx, ny, h_k(n)) that the plant's DCM xi_k = c + c'/w_p at
+) -> Viability:
+    """Per tick k, half-planes n . xi <= h_k(n) that the plant's DCM xi_k = c + c'/w_p at
     the start of tick k satisfies in every run that survives from there
     (docs/methods.md#push-recovery).
 
@@ -243,8 +252,7 @@ def viability_bounds(
     for k in range(reference.n - 2, -1, -1):
         h[k] = (1.0 - a) * per_tick[k] + a * h[k + 1]
     h += VIABILITY_MARGIN_M
-    nx, ny = normals[:, 0].tolist(), normals[:, 1].tolist()
-    return [tuple(zip(nx, ny, row, strict=True)) for row in h.tolist()]
+    return Viability(tuple(map(tuple, normals.tolist())), list(map(tuple, h.tolist())))
 
 
 class Kicks:
