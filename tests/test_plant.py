@@ -140,3 +140,16 @@ def test_a_generator_that_places_its_feet_is_projected_onto_them(ramped):
         expected = project_onto_polygon(np.array([[x, y]]), placer.moved)[0]
         assert np.hypot(px - expected[0], py - expected[1]) < 1e-12
         assert moved == bool(distance_outside(np.array([[x, y]]), placer.moved)[0] > 0)
+
+
+def test_a_copied_reference_shares_its_projector(ramped):
+    """Push trials deep-copy the generator with its reference: the projector, made once
+    per reference and never changed, is shared rather than copied."""
+    import copy
+
+    from zmpbench.plant import projector_of
+
+    projector = projector_of(ramped)
+    twin = copy.deepcopy(ramped)
+    assert projector_of(twin) is projector
+    assert twin.zmp is not ramped.zmp

@@ -57,6 +57,7 @@ and the ``[report]`` table. An experiment file, in short::
     push = { directions = ["forward"] }   # optional: this run's kicks instead of [push]
                                    # (with robot and physics: the largest kick survived
                                    # in MuJoCo beside the cart-table's, zmpbench.robots.kicks)
+    design_model = { com_height_scale = 1.0 }   # optional: overrides [design_model]
 
     [quick]                        # what --quick runs instead (smoke test)
     scenarios = ["straight:ramped"]
@@ -134,6 +135,7 @@ _RUN_KEYS = {
     "swing_clearance_m",
     "physics",
     "push",
+    "design_model",
 }
 _QUICK_KEYS = {"scenarios", "max_grid_points", "generators"}
 
@@ -321,6 +323,9 @@ def load_experiment(
         clearance_with_physics(
             run_clearance, run_modes, fail_run if "swing_clearance_m" in spec else fail
         )
+        run_designs = (
+            design_models_key(spec, run_model, fail_run) if "design_model" in spec else designs
+        )
         grid = typed(spec, "grid", dict, {}, fail_run)
         scenarios = default_scenarios
         if "scenarios" in spec and quick_scenarios is None:
@@ -388,7 +393,7 @@ def load_experiment(
                 if problem:
                     raise fail(f"{key} ({gid} {full})", problem)
                 for sc, design, mode, physics, push in itertools.product(
-                    scenarios, designs, loops, run_modes, run_pushes
+                    scenarios, run_designs, loops, run_modes, run_pushes
                 ):
                     try:  # refused before any run: a kick past the end, feedback without it
                         named = instance if gen != "*" else None

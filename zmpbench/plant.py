@@ -111,38 +111,73 @@ def project_onto_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
 
 class SupportProjector:
     """The projection onto the support polygon of each tick of a reference, one point at
-    a time in scalars (the closed loop's per-tick path), each polygon's edges prepared
-    once; the same projection as :func:`project_onto_polygon`."""
+    a time in scalars (the closed loop's per-tick path), the same projection as
+    :func:`project_onto_polygon`. Each polygon's half-planes and edges are prepared once,
+    as Python floats (numpy scalars cost several times more per operation), and listed per
+    tick: ``planes[k]`` ((nx, ny, h + tol) per edge, the inside test) and ``segments[k]``
+    ((ax, ay, ex, ey, 1/|e|^2) per edge, the nearest boundary point)."""
 
     def __init__(self, reference: Reference) -> None:
         if reference.polygon_index is None:
             raise ValueError(f"reference {reference.name!r} has no support polygons")
-        self._index = reference.polygon_index.tolist()
-        self._edges = [_edges(p) for p in reference.polygons]
+        prepared = [_edges(p) for p in reference.polygons]
+        index = reference.polygon_index.tolist()
+        self.planes = [prepared[i][0] for i in index]
+        self.segments = [prepared[i][1] for i in index]
+
+    def __deepcopy__(self, memo: dict) -> SupportProjector:
+        """Itself: it never changes once made, and a push trial copies the generator, and
+        with it the reference this projector is kept on, many times."""
+        return self
 
     def project(self, k: int, x: float, y: float) -> tuple[float, float, bool]:
         """The projection (x, y) [m] of the point (x, y) onto tick k's support polygon, and
         whether it moved (the command was saturated)."""
-        return _project(self._edges[self._index[k]], x, y)
+        for nx, ny, h in self.planes[k]:
+            if nx * x + ny * y > h:
+                return (*nearest_on_boundary(self.segments[k], x, y), True)
+        return x, y, False
 
 
 class ChosenSupportProjector:
     """The projection onto the support polygon of the feet a generator placed itself (a
     generator with ``places_footsteps``, e.g. ``mpc-stepping``): at tick k, after the
     generator's call of tick k, ``generator.support_polygon(k)`` (CCW vertices of the
-    feet in contact at k, all landed); each polygon's edges prepared once per array."""
+    feet in contact at k, all landed); each polygon's half-planes and edges prepared once
+    per array, and ``planes[k]``/``segments[k]`` read as :class:`SupportProjector`'s."""
 
     def __init__(self, generator) -> None:
         self._polygon_at = generator.support_polygon
         self._polygon: np.ndarray | None = None
-        self._edges: list = []
+        self._prepared: tuple[tuple, tuple] = ((), ())
+        self.planes, self.segments = _PerTick(self, 0), _PerTick(self, 1)
+
+    def prepared(self, k: int) -> tuple[tuple, tuple]:
+        """(planes, segments) of tick k's chosen polygon."""
+        polygon = self._polygon_at(k)
+        if polygon is not self._polygon:  # held, so its identity is never reused
+            self._polygon, self._prepared = polygon, _edges(polygon)
+        return self._prepared
 
     def project(self, k: int, x: float, y: float) -> tuple[float, float, bool]:
         """As :meth:`SupportProjector.project`, onto the generator's chosen feet."""
-        polygon = self._polygon_at(k)
-        if polygon is not self._polygon:  # held, so its identity is never reused
-            self._polygon, self._edges = polygon, _edges(polygon)
-        return _project(self._edges, x, y)
+        planes, segments = self.prepared(k)
+        for nx, ny, h in planes:
+            if nx * x + ny * y > h:
+                return (*nearest_on_boundary(segments, x, y), True)
+        return x, y, False
+
+
+class _PerTick:
+    """``planes`` or ``segments`` of a :class:`ChosenSupportProjector`, indexed by tick."""
+
+    __slots__ = ("_of", "_part")
+
+    def __init__(self, of: ChosenSupportProjector, part: int) -> None:
+        self._of, self._part = of, part
+
+    def __getitem__(self, k: int) -> tuple:
+        return self._of.prepared(k)[self._part]
 
 
 def projector_for(reference: Reference, generator=None):
@@ -163,6 +198,9 @@ def projector_of(reference: Reference) -> SupportProjector:
 
 
 # -- the plant in the loop ---------------------------------------------------------------
+#: stabilizer mode: ticks timed together (a power of 2), each getting their mean time
+TIMED_CHUNK = 64
+
 #: a fall: the plant's CoM further than this [m] from the pattern's (2-D norm)
 FALL_M = 1.0
 
@@ -212,6 +250,16 @@ class LoopRecord:
 
 
 @dataclass(frozen=True)
+class Viability:
+    """Half-planes n . xi <= h_k(n) per tick k on the plant's DCM (:func:`zmpbench.push.
+    viability_bounds`): ``normals`` the unit normals (nx, ny), ``bounds[k]`` the h_k of
+    each [m] (one tuple per tick: few objects, cheap to build in a forked job)."""
+
+    normals: tuple
+    bounds: list
+
+
+@dataclass(frozen=True)
 class Guide:
     """The undisturbed loop a disturbed one is stopped against: ``states`` per tick
     (c_x, c_y, c'_x, c'_y) [m, m/s] of the undisturbed run (as many as it integrated);
@@ -221,6 +269,10 @@ class Guide:
     states: list
     stray_m: float = 1.0
     recovered: float = 1e-3
+    #: half-planes per tick that the plant's DCM c + c'/w_p must satisfy for the run to be
+    #: able to survive (:class:`Viability`), or None: from the kick's tick on, a DCM
+    #: outside one stops the loop as a fall
+    viable: Viability | None = None
 
 
 @dataclass
@@ -258,8 +310,10 @@ def close_loop(
     guide : the undisturbed loop to stop against (a push bisection's trials,
     :class:`Guide`): after the kick's tick the loop stops as a fall where the plant's CoM
     strays beyond ``guide.stray_m`` from it, and as recovered (``recovered_index``) where
-    its CoM and velocity are back within ``guide.recovered`` of it. projector : where the
-    applied ZMP is held (:func:`projector_for`; default the reference's polygons).
+    its CoM and velocity are back within ``guide.recovered`` of it; from the kick's tick
+    on, also as a fall where the plant's DCM leaves ``guide.viable`` (it can no longer
+    survive, whatever the commands). projector : where the applied ZMP is held
+    (:func:`projector_for`; default the reference's polygons).
     """
     n = reference.n
     ch, sh, wp = plant.transition()
@@ -275,27 +329,53 @@ def close_loop(
     if law is not None:
         c_plan, p_plan, xi_plan = law.arrays()
         w, gain = law.w, law.gain
-    project = (projector or projector_of(reference)).project
+    projector = projector or projector_of(reference)
+    planes, segments = projector.planes, projector.segments
     if start is None:
         record = LoopRecord([], [], [])
         cx, cy = float(x0[0, 0]), float(x0[0, 1])
         vx, vy = float(x0[1, 0]), float(x0[1, 1])
-        pxp, pyp = cx - x0[2, 0] / wp2, cy - x0[2, 1] / wp2  # tick 0 measures x0's c''
+        pxp, pyp = cx - float(x0[2, 0]) / wp2, cy - float(x0[2, 1]) / wp2  # x0's c''
         history: list = []
         k0 = 0
     else:
         record = start.record.copy()
         (cx, cy, vx, vy), (pxp, pyp) = start.state, start.p_prev
         history, k0 = list(start.history), start.k
+        if delay and len(history) < k0:
+            raise ValueError("a delayed loop resumes only from a state saved with a delay")
+    rows, loop_ns = record.rows, record.loop_ns
     clock = time.perf_counter_ns
     last = n if stop_at is None else stop_at
     guided_from = n if guide is None else (kick_at or 0) + 1
+    viable = None if guide is None else guide.viable
+    viable_from = n if viable is None else kick_at or 0
+    if viable is not None:
+        normals, viable = viable.normals, viable.bounds
+    # stabilizer mode is timed over chunks of TIMED_CHUNK ticks (a clock per tick would
+    # cost a tenth of what it measures; the median over chunks keeps a chunk in which the
+    # process was preempted out); feedback mode per tick, less the generator's call
+    t_start = clock()
+    chunk = TIMED_CHUNK - 1
+    k = k0
     for k in range(k0, last):
-        t0 = clock()
+        if law is None:
+            t0 = clock()
         if k == kick_at:
             vx += kx
             vy += ky
-        history.append((cx, cy, vx, vy, wp2 * (cx - pxp), wp2 * (cy - pyp)))
+        if delay:  # the true states so far, what a delayed measurement reads
+            history.append((cx, cy, vx, vy, wp2 * (cx - pxp), wp2 * (cy - pyp)))
+        if k >= viable_from:
+            xx, xy = cx + vx / wp, cy + vy / wp
+            for (nx, ny), h in zip(normals, viable[k], strict=True):
+                if nx * xx + ny * xy > h:
+                    break
+            else:
+                h = None
+            if h is not None:
+                record.fall_index = k
+                break
         if k >= guided_from:
             gx, gy, gvx, gvy = guide.states[k]
             d2 = (cx - gx) ** 2 + (cy - gy) ** 2
@@ -305,7 +385,10 @@ def close_loop(
             if d2 < guide.recovered**2 and (vx - gvx) ** 2 + (vy - gvy) ** 2 < guide.recovered**2:
                 record.recovered_index = k
                 break
-        mx, my, mvx, mvy, max_, may = history[k - delay if k >= delay else 0]
+        if delay:
+            mx, my, mvx, mvy, max_, may = history[k - delay if k >= delay else 0]
+        else:
+            mx, my, mvx, mvy = cx, cy, vx, vy
         if noise is not None:
             nx, ny, nvx, nvy = noise[k]
             mx, my, mvx, mvy = mx + nx, my + ny, mvx + nvx, mvy + nvy
@@ -314,8 +397,9 @@ def close_loop(
             xx, xy = xi_plan[k]
             zx, zy = qx + gain * (mx + mvx / w - xx), qy + gain * (my + mvy / w - xy)
             ox, oy = c_plan[k]
-            t1 = t2 = 0
         else:
+            if not delay:
+                max_, may = wp2 * (cx - pxp), wp2 * (cy - pyp)
             t1 = clock()
             measured = np.array([[mx, my], [mvx, mvy], [max_, may]])
             command, plan = control(k, measured)
@@ -327,50 +411,60 @@ def close_loop(
                 raise GeneratorFailure(f"tick {k}: the ZMP command {command!r} is not finite")
             ox, oy = plan[0].tolist()
             record.plans.append(plan)
-        if (cx - ox) ** 2 + (cy - oy) ** 2 > FALL_M * FALL_M:
+        if (cx - ox) * (cx - ox) + (cy - oy) * (cy - oy) > FALL_M * FALL_M:
             record.fall_index = k
             if law is None:
                 record.plans.pop()
             break
-        px, py, moved = project(k, zx, zy)
+        px, py, moved = zx, zy, False  # the projection: the command, if inside
+        for nx, ny, h in planes[k]:
+            if nx * zx + ny * zy > h:
+                px, py = nearest_on_boundary(segments[k], zx, zy)
+                moved = True
+                break
         dx, dy = cx - px, cy - py
-        record.rows.append((cx, cy, vx, vy, wp2 * dx, wp2 * dy, zx, zy, px, py, moved))
+        rows.append((cx, cy, vx, vy, wp2 * dx, wp2 * dy, zx, zy, px, py, moved))
         cx, vx = px + dx * ch + vx * shw, dx * wsh + vx * ch
         cy, vy = py + dy * ch + vy * shw, dy * wsh + vy * ch
         pxp, pyp = px, py
-        record.loop_ns.append(clock() - t0 - (t2 - t1))
+        if law is None:
+            loop_ns.append(clock() - t0 - (t2 - t1))
+        elif k & chunk == chunk:  # each tick of the chunk gets its mean
+            t0 = clock()
+            ticks = len(rows) - len(loop_ns)
+            loop_ns.extend([(t0 - t_start) / ticks] * ticks)
+            t_start = t0
+    if law is not None and len(rows) > len(loop_ns):  # the ticks after the last chunk
+        ticks = len(rows) - len(loop_ns)
+        loop_ns.extend([(clock() - t_start) / ticks] * ticks)
     return record, LoopState(last, (cx, cy, vx, vy), (pxp, pyp), history, record)
 
 
-def _edges(polygon: np.ndarray) -> list[tuple[float, ...]]:
-    """Per edge of a CCW polygon: (nx, ny, h + tol, ax, ay, ex, ey, 1/|e|^2), Python floats."""
+def _edges(polygon: np.ndarray) -> tuple[tuple, tuple]:
+    """A CCW polygon's half-planes ((nx, ny, h + tol) per edge) and edges ((ax, ay, ex, ey,
+    1/|e|^2) per edge), Python floats."""
     a = np.asarray(polygon, dtype=float)
     v = a.shape[0]
     H, h = halfplanes(a)
     e = np.roll(a, -1, axis=0) - a
     inv = 1.0 / (e * e).sum(1)
-    return [
-        (H[i, 0], H[i, 1], h[i] + INSIDE_TOL_M, a[i, 0], a[i, 1], e[i, 0], e[i, 1], inv[i])
-        for i in range(v)
-    ]
+    planes = np.column_stack([H[:v], h[:v] + INSIDE_TOL_M]).tolist()
+    segments = np.column_stack([a, e, inv]).tolist()
+    return tuple(map(tuple, planes)), tuple(map(tuple, segments))
 
 
-def _project(edges: list, zx: float, zy: float) -> tuple[float, float, bool]:
-    """:func:`project_onto_polygon` of one point, in scalars: (x, y, moved)."""
-    for nx, ny, h, *_ in edges:
-        if nx * zx + ny * zy > h:
-            break
-    else:
-        return zx, zy, False
+def nearest_on_boundary(segments: tuple, zx: float, zy: float) -> tuple[float, float]:
+    """The point of a convex polygon's boundary nearest to (zx, zy), over its edges
+    ``segments`` (:class:`SupportProjector`): the clipped foot of the perpendicular."""
     best, bx, by = math.inf, zx, zy
-    for _, _, _, ax, ay, ex, ey, inv in edges:
+    for ax, ay, ex, ey, inv in segments:
         s = ((zx - ax) * ex + (zy - ay) * ey) * inv
         s = 0.0 if s < 0.0 else 1.0 if s > 1.0 else s
         qx, qy = ax + s * ex, ay + s * ey
-        d = (qx - zx) ** 2 + (qy - zy) ** 2
+        d = (qx - zx) * (qx - zx) + (qy - zy) * (qy - zy)
         if d < best:
             best, bx, by = d, qx, qy
-    return bx, by, True
+    return bx, by
 
 
 def kick_tick(reference: Reference, disturbances: Disturbances) -> int | None:

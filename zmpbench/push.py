@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import json
 import math
 import time
 from dataclasses import dataclass
@@ -39,12 +40,14 @@ from zmpbench.plant import (
     Guide,
     Lipm,
     LoopState,
+    Viability,
     close_loop,
     kick_tick,
     projector_for,
 )
 from zmpbench.reference import Reference
 from zmpbench.runner import OnlineTicks, check_tick, run
+from zmpbench.shared import shared
 
 #: kick directions, relative to the stance foot: along its heading, against it, away from
 #: the other foot across it, toward the other foot
@@ -224,6 +227,44 @@ def _ends_standing(rows: list, reference: Reference) -> bool:
     )
 
 
+#: the directions of the viability half-planes (:func:`viability_bounds`)
+VIABILITY_DIRECTIONS = 16
+#: a DCM must be this far [m] beyond a viability half-plane to stop a trial (rounding, and
+#: the projection's tolerance)
+VIABILITY_MARGIN_M = 1e-9
+
+
+def viability_bounds(
+    reference: Reference, plant: Lipm, directions: int = VIABILITY_DIRECTIONS
+) -> Viability:
+    """Per tick k, half-planes n . xi <= h_k(n) that the plant's DCM xi_k = c + c'/w_p at
+    the start of tick k satisfies in every run that survives from there
+    (docs/methods.md#push-recovery).
+
+    With the ZMP p_j held in the support polygon S_j over tick j, xi_j = a xi_(j+1) +
+    (1 - a) p_j, a = exp(-w_p T); so n . xi_k <= h_k(n) with h_k = (1 - a) h_(S_k) + a
+    h_(k+1) and h_(S) the support function of S (the largest n . v over its vertices). At
+    the last tick survival (:func:`zmpbench.loop.survived`) bounds xi within 0.05 m (1 +
+    1/w_p) of the final ZMP on each axis: h_(n-1)(n) = n . p_final + 0.05 (1 + 1/w_p)
+    (|nx| + |ny|). A DCM beyond one half-plane cannot survive, whatever the controller
+    commands: a trial stops there as a fall, with the answer it would have reached.
+    ``directions`` unit normals evenly spaced (the axes among them).
+    """
+    angles = np.arange(directions) * (2.0 * np.pi / directions)
+    normals = np.column_stack([np.cos(angles), np.sin(angles)])  # (D, 2)
+    support = np.array([(np.asarray(p) @ normals.T).max(axis=0) for p in reference.polygons])
+    per_tick = support[reference.polygon_index]  # (n, D)
+    w = plant.omega
+    a = math.exp(-w * plant.dt_s)
+    box = SURVIVE_POSITION_M + SURVIVE_VELOCITY_M_S / w
+    h = np.empty_like(per_tick)
+    h[-1] = normals @ reference.zmp[-1] + box * np.abs(normals).sum(axis=1)
+    for k in range(reference.n - 2, -1, -1):
+        h[k] = (1.0 - a) * per_tick[k] + a * h[k + 1]
+    h += VIABILITY_MARGIN_M
+    return Viability(tuple(map(tuple, normals.tolist())), list(map(tuple, h.tolist())))
+
+
 class Kicks:
     """Kicks at tick ``k`` of one loop, each trial resumed from the undisturbed loop's
     state at ``k`` and stopped against it (:class:`zmpbench.plant.Guide`): a fall where the
@@ -244,7 +285,8 @@ class Kicks:
         self._save(controller, start)
         record, _ = self._loop(controller, Disturbances(), start)
         self.calm_ok = record.fall_index is None and _ends_standing(record.rows, reference)
-        self.guide = Guide([r[:4] for r in record.rows], FALL_M, RECOVERED_M)
+        viable = viability_bounds(reference, self.plant)
+        self.guide = Guide([r[:4] for r in record.rows], FALL_M, RECOVERED_M, viable)
 
     def survives(self, speed_m_s: float) -> bool:
         """Whether the loop kicked with ``speed_m_s`` along the direction survives."""
@@ -356,6 +398,7 @@ def push_row(
     )
     model = job.design_model or job.model
     t0 = time.perf_counter()
+    pattern_ms = 0.0
     if job.loop == "feedback":
         if not has_feedback(generator):
             row.update(
@@ -365,12 +408,18 @@ def push_row(
             )
             return row
         make_kicks = functools.partial(FeedbackKicks, make_fresh, reference, model)
-    else:
-        pattern = run(generator, reference, model)
+    else:  # the pattern, shared by the jobs of every direction and phase (zmpbench.shared)
+        key = json.dumps(
+            ["pattern", job.generator, job.params, job.scenario, repr(model)], sort_keys=True
+        )
+        pattern, _ = shared(key, lambda: run(generator, reference, model))
         row.update(preview_samples=pattern.preview_samples, extras=pattern.extras)
         if not pattern.ok:
             row.update(status=pattern.status, error=pattern.error)
             return row
+        steps = 0.0 if pattern.step_s is None else float(np.sum(pattern.step_s))
+        pattern_ms = (pattern.setup_s + steps) * 1e3
+        t0 = time.perf_counter()
         make_kicks = functools.partial(StabilizerKicks, pattern, reference, model, job.k_xi)
     try:
         kicks = make_kicks(t_s, direction)
@@ -385,7 +434,7 @@ def push_row(
         status="ok",
         kick_max_m_s=kick_max,
         kick_trials=trials,
-        compute_ms=(time.perf_counter() - t0) * 1e3,
+        compute_ms=pattern_ms + (time.perf_counter() - t0) * 1e3,
     )
     return row
 
@@ -398,6 +447,7 @@ __all__ = [
     "Push",
     "StabilizerKicks",
     "check_push",
+    "viability_bounds",
     "kick_direction",
     "kick_text",
     "kick_time",
