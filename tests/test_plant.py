@@ -12,9 +12,9 @@ from scipy.integrate import solve_ivp
 from zmpbench.geometry import convex_hull, distance_outside, foot_polygon
 from zmpbench.model import CartTable
 from zmpbench.plans import Foot
-from zmpbench.plant import (
+from zmpbench.plant import Lipm
+from zmpbench.projection import (
     ChosenSupportProjector,
-    Lipm,
     SupportProjector,
     project_onto_polygon,
     projector_for,
@@ -147,7 +147,7 @@ def test_a_copied_reference_shares_its_projector(ramped):
     per reference and never changed, is shared rather than copied."""
     import copy
 
-    from zmpbench.plant import projector_of
+    from zmpbench.projection import projector_of
 
     projector = projector_of(ramped)
     twin = copy.deepcopy(ramped)

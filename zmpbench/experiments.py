@@ -124,19 +124,8 @@ _TOP_KEYS = {
     "k_xi",
     "push",
 }
-_RUN_KEYS = {
-    "generator",
-    "params",
-    "grid",
-    "scenarios",
-    "exclude",
-    "loop",
-    "robot",
-    "swing_clearance_m",
-    "physics",
-    "push",
-    "design_model",
-}
+_RUN_KEYS = {"generator", "params", "grid", "scenarios", "exclude", "loop", "robot"}
+_RUN_KEYS |= {"swing_clearance_m", "physics", "push", "design_model"}
 _QUICK_KEYS = {"scenarios", "max_grid_points", "generators"}
 
 

@@ -42,18 +42,16 @@ from zmpbench.plant import (
     LoopState,
     close_loop,
     kick_tick,
-    projector_for,
 )
+from zmpbench.projection import projector_for
 from zmpbench.reference import Reference
 from zmpbench.runner import OnlineTicks, RunState, check_tick, isolated, model_for, run
 from zmpbench.trajectory import Trajectory
+from zmpbench.viability import SURVIVE_POSITION_M, SURVIVE_VELOCITY_M_S
 
 #: the status of a run in a mode the generator does not implement (feedback without
 #: ``receives`` holding "state"): listed, with the reason, never a failure
 UNSUPPORTED = "unsupported"
-#: survival at the end: |c - p_final| and |c'| within these on both axes [m, m/s]
-SURVIVE_POSITION_M = 0.05
-SURVIVE_VELOCITY_M_S = 0.05
 #: recovery: back within this distance [m] of the undisturbed loop's CoM
 RECOVERED_M = 0.005
 

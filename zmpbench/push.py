@@ -28,8 +28,6 @@ from zmpbench.errors import GeneratorFailure, ScenarioError, UsageError
 from zmpbench.generators.base import Generator, OnlineGenerator, has_feedback
 from zmpbench.loop import (
     RECOVERED_M,
-    SURVIVE_POSITION_M,
-    SURVIVE_VELOCITY_M_S,
     UNSUPPORTED,
     bisect_largest,
 )
@@ -40,14 +38,14 @@ from zmpbench.plant import (
     Guide,
     Lipm,
     LoopState,
-    Viability,
     close_loop,
     kick_tick,
-    projector_for,
 )
+from zmpbench.projection import projector_for
 from zmpbench.reference import Reference
 from zmpbench.runner import OnlineTicks, check_tick, run
 from zmpbench.shared import shared
+from zmpbench.viability import ends_standing, viability_bounds
 
 #: kick directions, relative to the stance foot: along its heading, against it, away from
 #: the other foot across it, toward the other foot
@@ -215,56 +213,6 @@ def kick_text(t_s: float, direction: tuple[float, float], speed_m_s: float) -> s
     return f"kick@{t_s:.9g}:{speed_m_s * direction[0]:.9g},{speed_m_s * direction[1]:.9g}"
 
 
-def _ends_standing(rows: list, reference: Reference) -> bool:
-    """:func:`zmpbench.loop.survived` on a loop record that did not fall: its last state."""
-    cx, cy, vx, vy = rows[-1][:4]
-    px, py = reference.zmp[-1]
-    return (
-        abs(cx - px) <= SURVIVE_POSITION_M
-        and abs(cy - py) <= SURVIVE_POSITION_M
-        and abs(vx) <= SURVIVE_VELOCITY_M_S
-        and abs(vy) <= SURVIVE_VELOCITY_M_S
-    )
-
-
-#: the directions of the viability half-planes (:func:`viability_bounds`)
-VIABILITY_DIRECTIONS = 16
-#: a DCM must be this far [m] beyond a viability half-plane to stop a trial (rounding, and
-#: the projection's tolerance)
-VIABILITY_MARGIN_M = 1e-9
-
-
-def viability_bounds(
-    reference: Reference, plant: Lipm, directions: int = VIABILITY_DIRECTIONS
-) -> Viability:
-    """Per tick k, half-planes n . xi <= h_k(n) that the plant's DCM xi_k = c + c'/w_p at
-    the start of tick k satisfies in every run that survives from there
-    (docs/methods.md#push-recovery).
-
-    With the ZMP p_j held in the support polygon S_j over tick j, xi_j = a xi_(j+1) +
-    (1 - a) p_j, a = exp(-w_p T); so n . xi_k <= h_k(n) with h_k = (1 - a) h_(S_k) + a
-    h_(k+1) and h_(S) the support function of S (the largest n . v over its vertices). At
-    the last tick survival (:func:`zmpbench.loop.survived`) bounds xi within 0.05 m (1 +
-    1/w_p) of the final ZMP on each axis: h_(n-1)(n) = n . p_final + 0.05 (1 + 1/w_p)
-    (|nx| + |ny|). A DCM beyond one half-plane cannot survive, whatever the controller
-    commands: a trial stops there as a fall, with the answer it would have reached.
-    ``directions`` unit normals evenly spaced (the axes among them).
-    """
-    angles = np.arange(directions) * (2.0 * np.pi / directions)
-    normals = np.column_stack([np.cos(angles), np.sin(angles)])  # (D, 2)
-    support = np.array([(np.asarray(p) @ normals.T).max(axis=0) for p in reference.polygons])
-    per_tick = support[reference.polygon_index]  # (n, D)
-    w = plant.omega
-    a = math.exp(-w * plant.dt_s)
-    box = SURVIVE_POSITION_M + SURVIVE_VELOCITY_M_S / w
-    h = np.empty_like(per_tick)
-    h[-1] = normals @ reference.zmp[-1] + box * np.abs(normals).sum(axis=1)
-    for k in range(reference.n - 2, -1, -1):
-        h[k] = (1.0 - a) * per_tick[k] + a * h[k + 1]
-    h += VIABILITY_MARGIN_M
-    return Viability(tuple(map(tuple, normals.tolist())), list(map(tuple, h.tolist())))
-
-
 class Kicks:
     """Kicks at tick ``k`` of one loop, each trial resumed from the undisturbed loop's
     state at ``k`` and stopped against it (:class:`zmpbench.plant.Guide`): a fall where the
@@ -284,7 +232,7 @@ class Kicks:
         _, start = self._loop(controller, Disturbances(), None, stop_at=self.k)
         self._save(controller, start)
         record, _ = self._loop(controller, Disturbances(), start)
-        self.calm_ok = record.fall_index is None and _ends_standing(record.rows, reference)
+        self.calm_ok = record.fall_index is None and ends_standing(record.rows, reference)
         viable = viability_bounds(reference, self.plant)
         self.guide = Guide([r[:4] for r in record.rows], FALL_M, RECOVERED_M, viable)
 
@@ -295,7 +243,7 @@ class Kicks:
         record, _ = self._loop(controller, kick, start, guide=self.guide)
         if record.recovered_index is not None:
             return self.calm_ok
-        return record.fall_index is None and _ends_standing(record.rows, self.reference)
+        return record.fall_index is None and ends_standing(record.rows, self.reference)
 
     def _fresh(self):
         return None

@@ -31,16 +31,11 @@ and v_ref the reference ZMP's velocity, and H_j z <= h_j the support polygon of 
 a yawed foot rectangle couples x and y, the convex hull of both feet in double support.
 The weights tau_j/Tm make the sums approximate integrals.
 
-Condensing (the predicted ZMPs as the decision variables) and feedback mode are in
-docs/methods.md#mpc-condensing and docs/methods.md#mpc-feedback.
-
-No unchecked answer: every back end's answer is checked against the QP's optimality
-conditions and the checked point applied; with ``shortcut`` a tick whose active set did
-not change costs no solve (docs/methods.md#kkt-check).
-
-When a QP fails (infeasible, iteration limit, a back end's error), the tick applies the
-previous plan shifted by the time since it was computed (zero jerk past its end); the
-failure is counted in the trajectory's extras (``failed_ticks``, ``solver_status``).
+Condensing and feedback mode: docs/methods.md#mpc-condensing, #mpc-feedback. No unchecked
+answer: every answer applied satisfies the QP's optimality conditions, and with
+``shortcut`` most ticks need no solve (docs/methods.md#kkt-check). A failed tick
+(infeasible, iteration limit, a back end's error) applies the previous plan shifted by the
+time since it was computed (zero jerk past its end), counted in ``failed_ticks``.
 """
 
 from __future__ import annotations
@@ -55,6 +50,7 @@ from zmpbench.errors import ParameterError
 from zmpbench.generators.base import OnlineGenerator
 from zmpbench.generators.mpc_prediction import (
     closed_loop_spectral_radius,
+    constraint_structure,
     horizon_intervals,
     mpc_matrices_direct,
     riccati_cost,
@@ -73,15 +69,13 @@ OSQP_SETTINGS = {"rho": 0.03, "check_termination": 2}
 #: (primal, dual) tolerances of the optimality check: [m] of ZMP, and of the multipliers
 #: (cost per metre); far below the solvers' 1e-5 (docs/methods.md#kkt-check)
 KKT_TOL = (1e-9, 1e-9)
-#: how many rows may enter or leave an active set in the checked search that starts from
-#: the previous tick's set (before any solver is called) or from a non-converged solver
-#: iterate; each change costs one small dense solve (~20-60 us at 64 steps). With 2, heavy
-#: jerk weights (r_jerk = 1e-3 on straight:ramped) left 715 failed ticks in 150 s of OSQP
-#: at its iteration limit; with 40, none, in 25 s (docs/methods.md#kkt-check)
+#: rows that may enter or leave an active set in the checked search from the previous
+#: tick's set (before any solve) or a non-converged iterate, each change one small dense
+#: solve (~20-60 us at 64 steps); 2 left heavy jerk weights with hundreds of failed ticks
+#: (docs/methods.md#kkt-check)
 ACTIVE_SET_CHANGES = 40
 #: [m] a CoM this far from the window's first reference sample has diverged: its ticks
-#: are failed ones without a solve (every back end fails there, slowly; the run's
-#: divergence is then measured as it is, docs/methods.md#kkt-check)
+#: fail without a solve (every back end fails there, slowly; docs/methods.md#kkt-check)
 DIVERGED_M = 10.0
 
 
@@ -123,8 +117,7 @@ class LinearMpc(OnlineGenerator):
         optimality conditions on the active set the answer implies; farther is a failed
         tick. The checked point, exact to the check's 1e-9, is what the tick applies, so
         this only bounds how wrong a "solved" answer may be and still name the right
-        active set (OSQP at eps = 1e-5 lands up to ~0.1 mm off) (docs/methods.md#kkt-check)
-        {> 0}.
+        active set (OSQP at eps = 1e-5 lands up to ~0.1 mm off; docs/methods.md#kkt-check) {> 0}.
     """
 
     receives = frozenset({"support", "state"})
@@ -201,53 +194,24 @@ class LinearMpc(OnlineGenerator):
         H1_inv = cho_solve(cho_factor(H1), np.eye(M))
         self._P_inv = np.kron(np.eye(2), H1_inv)
         self._free_map = -self._P_inv @ self.mats.gradient_map  # p -> unconstrained minimiser
-        M = len(intervals)
         # window index of each predicted sample, and the tick each interval starts at
         self.sample_index = np.rint(np.cumsum(intervals) / model.dt_s).astype(int)
         self.interval_start = np.r_[0, self.sample_index[:-1]]
         P = sp.csc_matrix(self.mats.hessian)
-        A, self._lower, self._upper = self._constraint_structure(M)
+        capture = None
+        if self.terminal == "capture":
+            capture = self.mats.dcm_z.copy()
+            capture[-1] -= 1.0
+        rows = constraint_structure(M, MAX_EDGES if self.constraints else 0, capture)
+        A, self._lower, self._upper, self._n_poly = rows.A, rows.lower, rows.upper, rows.n_poly
+        self._coo_rows, self._coo_cols = rows.coo_rows, rows.coo_cols
+        self._csc_order, self._A_values = rows.csc_order, rows.values
         self.backend: QpBackend = make_backend(
             self.solver, P, A, self.eps, self.max_iter, OSQP_SETTINGS
         )
         self._p = np.zeros(self.mats.gradient_map.shape[1])
         self._A_dense = A.toarray()
         self.spectral_radius = closed_loop_spectral_radius(self, model)
-
-    def _constraint_structure(self, M: int) -> tuple[sp.csc_matrix, np.ndarray, np.ndarray]:
-        """The constraint matrix's fixed sparsity, and the bound vectors to fill per tick.
-
-        Rows E j + e: edge e of sample j's polygon (z_x,j and z_y,j); then, with
-        terminal="capture", one equality row per axis on (dcm_z - e_last) z = -dcm_x x0.
-        """
-        rows, cols, values = [], [], []
-        n_poly = M * MAX_EDGES if self.constraints else 0
-        if self.constraints:
-            r = np.arange(n_poly)
-            j = np.repeat(np.arange(M), MAX_EDGES)
-            rows += [r, r]
-            cols += [j, M + j]
-            values += [np.zeros(n_poly), np.zeros(n_poly)]  # filled from the polygons
-        if self.terminal == "capture":
-            row = self.mats.dcm_z.copy()
-            row[-1] -= 1.0
-            for axis in range(2):
-                rows.append(np.full(M, n_poly + axis))
-                cols.append(axis * M + np.arange(M))
-                values.append(row)
-        m = n_poly + (2 if self.terminal == "capture" else 0)
-        if m == 0:
-            return sp.csc_matrix((0, 2 * M)), None, None
-        rows, cols = np.concatenate(rows), np.concatenate(cols)
-        self._coo_rows, self._coo_cols = rows, cols
-        order = sp.csc_matrix((np.arange(1.0, len(rows) + 1), (rows, cols)), shape=(m, 2 * M))
-        self._csc_order = order.data.astype(int) - 1  # coo entry of each csc entry
-        self._A_values = np.concatenate(values)
-        self._n_poly = n_poly
-        A = sp.csc_matrix(
-            (self._A_values[self._csc_order], order.indices, order.indptr), shape=order.shape
-        )
-        return A, np.full(m, -np.inf), np.full(m, np.inf)
 
     def reset(self, x0: np.ndarray, zmp0: np.ndarray) -> None:
         self.x = np.asarray(x0, dtype=float).copy()

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+import scipy.sparse as sp
 
 from zmpbench.model import CartTable
 
@@ -242,3 +243,48 @@ def closed_loop_spectral_radius(gen: LinearMpc, model: CartTable) -> float:
     loop[:3, 3] = B * F[3]
     loop[3] = F
     return float(np.abs(np.linalg.eigvals(loop)).max())
+
+
+@dataclass
+class ConstraintRows:
+    """The constraint matrix of the MPC's QP (2M columns: z_x then z_y) with its fixed
+    sparsity, and the bound vectors to fill per tick (None without rows): ``coo_rows``,
+    ``coo_cols``, ``values`` its entries in the order they are filled, ``csc_order`` the
+    entry of each csc value, ``n_poly`` the polygon rows (the first ones)."""
+
+    A: sp.csc_matrix
+    lower: np.ndarray | None
+    upper: np.ndarray | None
+    coo_rows: np.ndarray | None = None
+    coo_cols: np.ndarray | None = None
+    csc_order: np.ndarray | None = None
+    values: np.ndarray | None = None
+    n_poly: int = 0
+
+
+def constraint_structure(M: int, edges: int, capture: np.ndarray | None) -> ConstraintRows:
+    """Rows E j + e: edge e (of ``edges`` per sample) of sample j's polygon on (z_x,j,
+    z_y,j), values filled from the polygons per tick; then, with ``capture`` (M,) (the
+    capturability row dcm_z - e_last), one equality row per axis on capture . z."""
+    rows, cols, values = [], [], []
+    n_poly = M * edges
+    if n_poly:
+        r = np.arange(n_poly)
+        j = np.repeat(np.arange(M), edges)
+        rows += [r, r]
+        cols += [j, M + j]
+        values += [np.zeros(n_poly), np.zeros(n_poly)]
+    if capture is not None:
+        for axis in range(2):
+            rows.append(np.full(M, n_poly + axis))
+            cols.append(axis * M + np.arange(M))
+            values.append(capture)
+    m = n_poly + (2 if capture is not None else 0)
+    if m == 0:
+        return ConstraintRows(sp.csc_matrix((0, 2 * M)), None, None)
+    rows, cols, values = np.concatenate(rows), np.concatenate(cols), np.concatenate(values)
+    order = sp.csc_matrix((np.arange(1.0, len(rows) + 1), (rows, cols)), shape=(m, 2 * M))
+    csc_order = order.data.astype(int) - 1  # coo entry of each csc entry
+    A = sp.csc_matrix((values[csc_order], order.indices, order.indptr), shape=order.shape)
+    lower, upper = np.full(m, -np.inf), np.full(m, np.inf)
+    return ConstraintRows(A, lower, upper, rows, cols, csc_order, values, n_poly)
