@@ -326,6 +326,20 @@ class FeedbackKicks(Kicks):
         )
 
 
+def push_identity(row: dict, reference: Reference, push: Push) -> tuple[float, tuple]:
+    """Write a push row's identity (direction, phase, step, kick time, samples) into
+    ``row``; the kick's time [s] and unit direction on ``reference``'s plan."""
+    t_s = kick_time(reference.plan, push)
+    row.update(
+        push_direction=push.direction,
+        push_phase=push.phase,
+        push_step=push.step,
+        kick_t_s=t_s,
+        n_samples=reference.n,
+    )
+    return t_s, kick_direction(reference.plan, push)
+
+
 def push_row(
     job: Any, row: dict[str, Any], generator: Generator, reference: Reference, make_fresh
 ) -> dict[str, Any]:
@@ -334,16 +348,7 @@ def push_row(
     feedback in feedback mode is an ``unsupported`` row; anything a generator raises a
     ``failed`` one."""
     push: Push = job.push
-    plan = reference.plan
-    t_s = kick_time(plan, push)
-    direction = kick_direction(plan, push)
-    row.update(
-        push_direction=push.direction,
-        push_phase=push.phase,
-        push_step=push.step,
-        kick_t_s=t_s,
-        n_samples=reference.n,
-    )
+    t_s, direction = push_identity(row, reference, push)
     model = job.design_model or job.model
     t0 = time.perf_counter()
     pattern_ms = 0.0
@@ -399,6 +404,7 @@ __all__ = [
     "kick_direction",
     "kick_text",
     "kick_time",
+    "push_identity",
     "push_loop",
     "push_row",
     "push_settings",

@@ -110,21 +110,14 @@ def physics_push_row(
     beside the kick's direction, phase, step and time. Anything that fails is the row's
     failure, with the reason."""
     from zmpbench.loop import bisect_largest
-    from zmpbench.push import StabilizerKicks, kick_direction, kick_time
+    from zmpbench.push import StabilizerKicks, push_identity
     from zmpbench.robots.stabilizer import STABILIZER_ID, STABILIZER_VERSION
     from zmpbench.runner import run
 
     push = job.push
-    t_s = kick_time(reference.plan, push)
-    direction = kick_direction(reference.plan, push)
-    stabilizer = "open" if job.physics == "open" else f"{STABILIZER_ID}-v{STABILIZER_VERSION}"
-    row.update(
-        push_direction=push.direction,
-        push_phase=push.phase,
-        push_step=push.step,
-        kick_t_s=t_s,
-        n_samples=reference.n,
-        stabilizer=stabilizer,
+    t_s, direction = push_identity(row, reference, push)
+    row["stabilizer"] = (
+        "open" if job.physics == "open" else f"{STABILIZER_ID}-v{STABILIZER_VERSION}"
     )
     t0 = time.perf_counter()
     pattern = run(generator, reference, job.model)

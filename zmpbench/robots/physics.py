@@ -119,13 +119,19 @@ def _urdf_without_geometry(path: str) -> str:
         for tag in ("visual", "collision"):
             for element in link.findall(tag):
                 link.remove(element)
+    return urdf_for_mujoco(root, discard_visual=True)
+
+
+def urdf_for_mujoco(root: ET.Element, discard_visual: bool) -> str:
+    """A URDF tree's text with MuJoCo's ``<mujoco>`` compiler extension: fixed links kept
+    (no fusing), mesh paths as given, the URDF's own inertias, angles in radians."""
     extension = ET.SubElement(root, "mujoco")
     ET.SubElement(
         extension,
         "compiler",
         fusestatic="false",
         strippath="false",
-        discardvisual="true",
+        discardvisual="true" if discard_visual else "false",
         inertiafromgeom="false",
         balanceinertia="false",
         angle="radian",

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from zmpbench.robots.model import Robot, RobotSpec, data_root, load
-from zmpbench.robots.physics import mujoco_module
+from zmpbench.robots.physics import mujoco_module, urdf_for_mujoco
 
 
 class RenderUnavailable(Exception):
@@ -43,18 +43,7 @@ def _visual_urdf(path: str) -> str:
         name = mesh.get("filename", "")
         if name.startswith(PACKAGE_PREFIX):
             mesh.set("filename", str(data_root() / name[len(PACKAGE_PREFIX) :]))
-    extension = ET.SubElement(root, "mujoco")
-    ET.SubElement(
-        extension,
-        "compiler",
-        fusestatic="false",
-        strippath="false",
-        discardvisual="false",
-        inertiafromgeom="false",
-        balanceinertia="false",
-        angle="radian",
-    )
-    return ET.tostring(root, encoding="unicode")
+    return urdf_for_mujoco(root, discard_visual=False)
 
 
 def visual_model(robot: Robot) -> tuple[Any, np.ndarray]:
