@@ -65,18 +65,30 @@ def test_a_criterion_without_rows_is_not_shown():
     assert findings.findings_section(overview_rows(), [experiment("ov", "default")]) == []
 
 
-def test_kicks_survived_appears_once_closed_loop_rows_exist():
+def test_the_kick_criterion_appears_once_push_rows_exist_and_ranks_higher_first():
     rows = overview_rows()
-    assert "kicks survived" not in findings.matrix(findings.evaluate(rows, OVERVIEW))
-    kept = {"a": [True] * 4, "b": [True, False] * 2, "o": [False] * 4}
-    order = {g: iter(v) for g, v in kept.items()}
-    survived = [next(order[g]) for g in rows["generator"]]
-    loop = rows.assign(survived=pd.array(survived, dtype="boolean"))
-    table = findings.matrix(findings.evaluate(loop, OVERVIEW))
-    assert cell(table, "a", "kicks survived") == "4 of 4 (1)"  # higher is better here
-    assert cell(table, "b", "kicks survived") == "2 of 4 (2)"
-    assert cell(table, "o", "kicks survived") == "0 of 4 (3)"
-
+    assert "kick survived, feedback" not in findings.matrix(findings.evaluate(rows, OVERVIEW))
+    pushes = []
+    # a: 0.3 and 0.5 m/s over two cases (its smaller over two walks); b: 0.2 and 0.4;
+    # the offline o has no feedback mode and no row; a stabilizer row is not counted
+    for gen, kicks in {"a": (0.3, 0.5), "b": (0.2, 0.4)}.items():
+        for direction, kick in zip(("forward", "outward"), kicks, strict=True):
+            for walk, extra in (("straight:ramped", 0.0), ("straight:stepped", 0.1)):
+                pushes.append(
+                    {"generator": gen, "scenario": walk, "loop": "feedback",
+                     "push_direction": direction, "push_phase": "single",
+                     "kick_max_m_s": kick + extra}
+                )  # fmt: skip
+    pushes.append(
+        {"generator": "b", "scenario": "straight:ramped", "loop": "stabilizer",
+         "push_direction": "forward", "push_phase": "single", "kick_max_m_s": 2.0}
+    )  # fmt: skip
+    push = [experiment("pr", "push-recovery")]
+    both = pd.concat([rows, rows_of(*pushes, experiment="pr")], ignore_index=True)
+    table = findings.matrix(findings.evaluate(both, OVERVIEW + push))
+    assert cell(table, "a", "kick survived, feedback") == "0.4 m/s (1)"  # higher is better
+    assert cell(table, "b", "kick survived, feedback") == "0.3 m/s (2)"
+    assert cell(table, "o", "kick survived, feedback") == ""  # not measured
 
 def test_the_tie_rule_relative_for_errors_and_by_spread_for_timings():
     values = pd.Series({"a": 1.00, "b": 1.019, "c": 1.05, "d": np.inf})

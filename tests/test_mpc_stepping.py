@@ -209,3 +209,20 @@ def test_generate_writes_the_chosen_footsteps_beside_out(tmp_path, capsys):
     assert list(steps["step"]) == [1, 2, 3]
     shift = np.hypot(steps["x"] - steps["x_plan"], steps["y"] - steps["y_plan"])
     assert shift.max() < 1e-3
+
+
+def test_push_trials_of_a_stepping_generator_are_not_stopped_by_the_planned_feet(walk):
+    """The viability bounds (docs/methods.md#push-recovery, 13.3) come from the planned
+    feet: they stop a fixed-footstep generator's hopeless trials, but a generator that
+    places its own footsteps may survive beyond them, so its trials carry none."""
+    from zmpbench.push import FeedbackKicks
+    from zmpbench.registry import make
+
+    model = CartTable()
+    push = Push("forward", "single", 3)
+    t_s, direction = kick_time(walk.plan, push), kick_direction(walk.plan, push)
+    params = {"mpc_dt_s": 0.1, "horizon": 16}
+    fixed = FeedbackKicks(lambda: make("mpc", **params), walk, model, t_s, direction)
+    stepping = FeedbackKicks(lambda: make("mpc-stepping"), walk, model, t_s, direction)
+    assert fixed.guide.viable is not None
+    assert stepping.guide.viable is None

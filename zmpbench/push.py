@@ -233,7 +233,9 @@ class Kicks:
         self._save(controller, start)
         record, _ = self._loop(controller, Disturbances(), start)
         self.calm_ok = record.fall_index is None and ends_standing(record.rows, reference)
-        viable = viability_bounds(reference, self.plant)
+        # the bounds hold for the planned feet only: a generator that places its own
+        # footsteps may survive beyond them, so its trials are not stopped by them
+        viable = viability_bounds(reference, self.plant) if self._feet_fixed(controller) else None
         self.guide = Guide([r[:4] for r in record.rows], FALL_M, RECOVERED_M, viable)
 
     def survives(self, speed_m_s: float) -> bool:
@@ -247,6 +249,10 @@ class Kicks:
 
     def _fresh(self):
         return None
+
+    def _feet_fixed(self, controller) -> bool:
+        """Whether the plant holds the ZMP in the planned feet (the viability bounds')."""
+        return True
 
     def _save(self, controller, start: LoopState) -> None:
         self.saved = (controller, start)  # a resumed loop copies what it changes
@@ -291,6 +297,9 @@ class FeedbackKicks(Kicks):
         ticks = OnlineTicks(generator, type(generator).__name__, self.reference, preview)
         generator.reset(self.reference.x0.copy(), self.reference.zmp[0].copy())
         return generator, ticks
+
+    def _feet_fixed(self, controller) -> bool:
+        return not getattr(controller[0], "places_footsteps", False)
 
     def _save(self, controller, start: LoopState) -> None:
         self.shared = {}

@@ -39,7 +39,7 @@ class Criterion:
     experiment; values : those rows -> a frame indexed by generator with ``value`` and
     optionally ``spread`` (an IQR, for ``noise = "spread"``) and ``note`` (text shown in
     the cell instead of the number, e.g. a zero by construction); unit : "m", "s",
-    "ms/s" or "share"; noise : "relative" (ties within :data:`TIE_FRACTION`) or
+    "ms/s", "m/s" or "share"; noise : "relative" (ties within :data:`TIE_FRACTION`) or
     "spread"; better : "lower" or "higher"; what : the sentence's description of the
     value.
     """
@@ -151,18 +151,20 @@ def model_error_values(rows: pd.DataFrame) -> pd.DataFrame:
     return _worst("zmp_realized_max_m", "ramped")(rows)
 
 
-def survival_values(rows: pd.DataFrame) -> pd.DataFrame:
-    """Per generator: the share of its closed-loop runs (rows with ``survived``) that
-    survived, shown as 'k of n'."""
-    if "survived" not in rows:
+def kick_values(rows: pd.DataFrame) -> pd.DataFrame:
+    """Per generator: the largest kick survived in feedback mode (the generator closing the
+    loop itself), per direction and phase the smaller over the walks, then the mean over
+    the direction/phase cases (the push-recovery section's average); the cart-table
+    rows only (the physics experiment's kicks are its section's)."""
+    if "kick_max_m_s" not in rows or "loop" not in rows:
         return _empty()
-    rows = rows[rows["survived"].notna()]
+    rows = rows[rows["kick_max_m_s"].notna() & (rows["loop"] == "feedback")]
+    if "physics" in rows:
+        rows = rows[rows["physics"].isna()]
     if rows.empty:
         return _empty()
-    survived = rows["survived"].astype(bool).groupby(rows["generator"])
-    frame = pd.DataFrame({"value": survived.mean(), "n": survived.size(), "k": survived.sum()})
-    note = [f"{int(k)} of {int(n)}" for k, n in zip(frame["k"], frame["n"], strict=True)]
-    return frame[["value"]].assign(note=note)
+    cases = rows.groupby(["generator", "push_direction", "push_phase"])["kick_max_m_s"].min()
+    return cases.groupby(level="generator").mean().to_frame("value")
 
 
 #: the matrix's columns, in order
@@ -208,11 +210,12 @@ CRITERIA: tuple[Criterion, ...] = (
         f"worst realized ZMP error over the replans announced {REPLAN_LEAD_S:g} s ahead",
     ),
     Criterion(
-        "kicks survived",
-        None,
-        survival_values,
-        "share of the closed-loop runs survived",
-        unit="share",
+        "kick survived, feedback",
+        "push-recovery",
+        kick_values,
+        "largest kick survived in feedback mode, mean over the kick's direction and phase "
+        "of the smaller over the walks (bisection to 0.01 m/s)",
+        unit="m/s",
         better="higher",
     ),
     Criterion(

@@ -91,6 +91,8 @@ def _fmt(value: float, unit: str) -> str:
         return f"{value:.3g} s"
     if unit == "share":
         return f"{value:.0%}"
+    if unit == "m/s":
+        return f"{value:.3g} m/s"
     return f"{value:.3g}"
 
 
