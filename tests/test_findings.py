@@ -90,6 +90,7 @@ def test_the_kick_criterion_appears_once_push_rows_exist_and_ranks_higher_first(
     assert cell(table, "b", "kick survived, feedback") == "0.3 m/s (2)"
     assert cell(table, "o", "kick survived, feedback") == ""  # not measured
 
+
 def test_the_tie_rule_relative_for_errors_and_by_spread_for_timings():
     values = pd.Series({"a": 1.00, "b": 1.019, "c": 1.05, "d": np.inf})
     ranks = findings.rank_with_ties(values)
