@@ -161,3 +161,21 @@ def test_every_line_has_a_legend_entry(name, monkeypatch, tmp_path):
     assert figures, f"{name} drew nothing"
     assert _unlabelled(figures[-1]) == []
     plots.plt.close("all")
+
+
+def test_the_recovery_bars_name_a_generator_run_in_one_mode_only(monkeypatch, tmp_path):
+    """Bars per panel (loop mode): a generator with bars in the feedback panel only (e.g.
+    mpc-stepping) is in the one legend as well."""
+    from zmpbench.report.sections.push_recovery import recovery_bars
+
+    figures = []
+    monkeypatch.setattr(plots, "save", lambda fig, path: figures.append(fig))
+    cells = ["forward / single", "outward / single"]
+    stabilizer = pd.DataFrame([[0.3, 0.2], [0.31, 0.19]], index=["a", "b"], columns=cells)
+    feedback = pd.DataFrame([[0.3, 0.2], [0.5, 0.3]], index=["a", "stepping"], columns=cells)
+    recovery_bars({"stabilizer": stabilizer, "feedback": feedback}, tmp_path / "f.png", "t")
+    legends = [ax.get_legend() for ax in figures[-1].axes if ax.get_legend() is not None]
+    shown = {t.get_text() for legend in legends for t in legend.get_texts()}
+    drawn = {c.get_label() for ax in figures[-1].axes for c in ax.containers}
+    assert drawn == {"a", "b", "stepping"} and drawn <= shown
+    plots.plt.close("all")

@@ -212,7 +212,16 @@ def recovery_bars(tables: dict[str, pd.DataFrame], path, title: str) -> None:
         ax.set_ylabel("largest kick survived [m/s]")
         ax.set_title(f"{mode} mode", fontsize=10)
         ax.grid(alpha=0.3, axis="y")
-    axes[0, 0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    # one legend for every panel's bars: a generator run in one mode only (mpc-stepping:
+    # feedback) is named too
+    handles: dict = {}
+    for ax in axes[:, 0]:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, handle)
+    shown = [n for n in names if n in handles]
+    axes[0, 0].legend(
+        [handles[n] for n in shown], shown, fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0)
+    )
     fig.suptitle(title)
     plots.save(fig, path)
 
