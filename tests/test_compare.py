@@ -171,8 +171,9 @@ def test_a_time_beyond_the_factor_within_the_spread_of_repeats_is_marked_so(comm
     b = a.copy()
     median = float(a["step_us_median"].iloc[0])
     b["step_us_median"] = 2 * DEFAULT_FACTOR * median  # beyond the factor
-    # the medians' IQRs, centred on each, overlap: |B - A| <= (IQR_A + IQR_B) / 2
-    a["step_us_iqr"] = b["step_us_iqr"] = (2 * DEFAULT_FACTOR - 1) * median
+    # the medians' IQRs, centred on each, overlap: |B - A| <= (IQR_A + IQR_B) / 2 (by a
+    # relative 1e-9 rather than at the boundary, where rounding decides)
+    a["step_us_iqr"] = b["step_us_iqr"] = (2 * DEFAULT_FACTOR - 1) * median * (1 + 1e-9)
     result = pair(a, b, tmp_path)
     (row,) = result.timing[result.timing["timing"] == "step_us_median"].to_dict("records")
     assert row["mark"] == "~" and row["within_spread"] is True

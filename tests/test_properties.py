@@ -95,12 +95,23 @@ def test_exact_has_zero_model_error_and_realizes_the_floor(ref):
     assert abs(worst - floor_of(ref.zmp)) <= curvature + 1e-12
 
 
+#: a reachability box holding every step of the random plans that lands outward
+WIDE_BOX = {"forward_m": 2.0, "lateral_min_m": 0.0, "lateral_max_m": 2.0}
+
+
 @SLOW
 @given(references())
 def test_online_generators_stay_above_the_floor_and_finite(ref):
     floor = floor_of(ref.zmp)
     for gid in online_built_ins():
-        traj = run(make(gid), ref, MODEL)
+        # mpc-stepping refuses a plan outside its reachability box (a parameter): the
+        # random plans' feet may stand closer than its default 0.15 m, so it gets a wide
+        # one; a step inward of the foot it lands beside stays outside any box
+        params = WIDE_BOX if gid == "mpc-stepping" else {}
+        traj = run(make(gid, **params), ref, MODEL)
+        if gid == "mpc-stepping" and not traj.ok:  # a step inward of its foot: refused
+            assert "reachability box" in traj.error and "lateral" in traj.error, traj.error
+            continue
         assert traj.ok, (gid, traj.error)
         metrics = trajectory_metrics(traj, ref, MODEL, None)
         # (the IQRs of a single run are NaN by definition: no spread)
