@@ -311,8 +311,13 @@ def test_kkt_point_is_the_minimiser_and_rejects_a_wrong_guess(seed):
 @pytest.mark.parametrize("mpc_dt_s, horizon", [(0.1, 20), (0.1, 30), (0.05, 60)])
 def test_osqp_agrees_with_quadprog_at_long_horizons(model, mpc_dt_s, horizon):
     """2.0 and 3.0 s horizons, every tick solved (no shortcut), support rows active:
-    OSQP's checked answers drive the CoM within 0.1 mm of quadprog's, or are failed ticks."""
-    ref = pushed_out()
+    OSQP's checked answers drive the CoM within 0.1 mm of quadprog's, or are failed ticks
+    (on a walk of four steps, the sway pushed out of the feet, to keep the test short)."""
+    from zmpbench.api import build_reference
+    from zmpbench.scenarios import straight_steps
+
+    ref = build_reference(straight_steps(4), name="four-steps")
+    ref = replace(ref, zmp=ref.zmp * [1.0, 1.8], x0=None)
     params = dict(
         mpc_dt_s=mpc_dt_s,
         horizon=horizon,

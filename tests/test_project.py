@@ -70,6 +70,7 @@ def outline(report: str) -> list[str]:
     return re.findall(r"^## .*$|!\[[^\]]*\]\([^)]*\)", report, re.M)
 
 
+@pytest.mark.benchmark  # `run all --quick` in a clone: minutes; .ci/run runs it
 def test_no_documented_command_damages_a_fresh_clone(tmp_path):
     """`run all --quick`, `report`, a run of an experiments folder of your own (and one
     refused) leave every tracked file as committed and add no file git does not ignore."""
