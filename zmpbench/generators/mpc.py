@@ -49,15 +49,15 @@ from scipy.linalg import cho_factor, cho_solve
 from zmpbench.errors import ParameterError
 from zmpbench.generators.base import OnlineGenerator
 from zmpbench.generators.mpc_prediction import (
+    PredictionGrid,
     closed_loop_spectral_radius,
     constraint_structure,
-    horizon_intervals,
     mpc_matrices_direct,
     riccati_cost,
 )
 from zmpbench.geometry import MAX_EDGES
 from zmpbench.model import CartTable
-from zmpbench.params import check_choice, check_flag, check_non_negative, check_positive, ticks_per
+from zmpbench.params import check_choice, check_flag, check_non_negative, check_positive
 from zmpbench.qp import QpBackend, active_rows, check_solver, kkt_point, make_backend
 from zmpbench.reference import SupportWindow
 
@@ -79,7 +79,7 @@ ACTIVE_SET_CHANGES = 40
 DIVERGED_M = 10.0
 
 
-class LinearMpc(OnlineGenerator):
+class LinearMpc(PredictionGrid, OnlineGenerator):
     """Linear MPC of the ZMP with support-polygon constraints (Wieber 2006 style).
 
     Parameters
@@ -175,14 +175,9 @@ class LinearMpc(OnlineGenerator):
         self.shortcut = shortcut
         self.check_tol_m = check_tol_m
 
-    def preview(self, model: CartTable) -> int:
-        """horizon * mpc_dt_s / dt_s samples."""
-        return self.horizon * ticks_per("mpc_dt_s", self.mpc_dt_s, model)
-
     def setup(self, model: CartTable) -> None:
         super().setup(model)
-        self.ratio = ticks_per("mpc_dt_s", self.mpc_dt_s, model)
-        intervals = horizon_intervals(model.dt_s, self.ratio, self.horizon)
+        intervals = self.prediction_grid(model)
         S = None
         if self.terminal == "riccati":
             S = riccati_cost(model, self.mpc_dt_s, self.q_zmp, self.r_jerk, self.q_vel)
@@ -194,9 +189,6 @@ class LinearMpc(OnlineGenerator):
         H1_inv = cho_solve(cho_factor(H1), np.eye(M))
         self._P_inv = np.kron(np.eye(2), H1_inv)
         self._free_map = -self._P_inv @ self.mats.gradient_map  # p -> unconstrained minimiser
-        # window index of each predicted sample, and the tick each interval starts at
-        self.sample_index = np.rint(np.cumsum(intervals) / model.dt_s).astype(int)
-        self.interval_start = np.r_[0, self.sample_index[:-1]]
         P = sp.csc_matrix(self.mats.hessian)
         capture = None
         if self.terminal == "capture":

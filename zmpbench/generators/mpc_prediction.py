@@ -12,6 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from zmpbench.model import CartTable
+from zmpbench.params import ticks_per
 
 if TYPE_CHECKING:  # annotation only: the generator builds on this module
     from zmpbench.generators.mpc import LinearMpc
@@ -22,6 +23,27 @@ def horizon_intervals(dt_s: float, ratio: int, horizon: int) -> np.ndarray:
     if ratio == 1:
         return np.full(horizon, dt_s)
     return np.array([dt_s, (ratio - 1) * dt_s] + [ratio * dt_s] * (horizon - 1))
+
+
+class PredictionGrid:
+    """The multi-rate prediction grid of an MPC with ``mpc_dt_s`` and ``horizon``: its
+    preview, and at set-up the intervals, each predicted sample's window index and the
+    tick each interval starts at (shared by ``mpc`` and ``mpc-stepping``)."""
+
+    mpc_dt_s: float
+    horizon: int
+
+    def preview(self, model: CartTable) -> int:
+        """horizon * mpc_dt_s / dt_s samples."""
+        return self.horizon * ticks_per("mpc_dt_s", self.mpc_dt_s, model)
+
+    def prediction_grid(self, model: CartTable) -> np.ndarray:
+        """The intervals [s] (M,); sets ``sample_index`` and ``interval_start`` (M,)."""
+        ratio = ticks_per("mpc_dt_s", self.mpc_dt_s, model)
+        intervals = horizon_intervals(model.dt_s, ratio, self.horizon)
+        self.sample_index = np.rint(np.cumsum(intervals) / model.dt_s).astype(int)
+        self.interval_start = np.r_[0, self.sample_index[:-1]]
+        return intervals
 
 
 @dataclass(frozen=True)

@@ -45,8 +45,8 @@ from scipy.linalg import cho_factor, cho_solve
 from zmpbench.errors import GeneratorFailure, ParameterError
 from zmpbench.generators.base import OnlineGenerator
 from zmpbench.generators.mpc_prediction import (
+    PredictionGrid,
     closed_loop_spectral_radius,
-    horizon_intervals,
     mpc_matrices_direct,
     riccati_cost,
 )
@@ -62,12 +62,12 @@ from zmpbench.generators.stepping_timeline import (
 )
 from zmpbench.geometry import MAX_EDGES
 from zmpbench.model import CartTable
-from zmpbench.params import check_non_negative, check_positive, ticks_per
+from zmpbench.params import check_non_negative, check_positive
 from zmpbench.plans import FootstepPlan
 from zmpbench.qp import check_solver
 
 
-class MpcStepping(OnlineGenerator):
+class MpcStepping(PredictionGrid, OnlineGenerator):
     """Linear MPC with footstep placement (Herdt 2010): the next footsteps are variables.
 
     Parameters
@@ -138,21 +138,14 @@ class MpcStepping(OnlineGenerator):
         self.max_changes = int(max_changes)
         self.check_tol_m = check_tol_m
 
-    def preview(self, model: CartTable) -> int:
-        """horizon * mpc_dt_s / dt_s samples."""
-        return self.horizon * ticks_per("mpc_dt_s", self.mpc_dt_s, model)
-
     def setup(self, model: CartTable) -> None:
         super().setup(model)
-        ratio = ticks_per("mpc_dt_s", self.mpc_dt_s, model)
-        intervals = horizon_intervals(model.dt_s, ratio, self.horizon)
+        intervals = self.prediction_grid(model)
         S = riccati_cost(model, self.mpc_dt_s, self.q_zmp, self.r_jerk, 0.0)
         self.mats = mats = mpc_matrices_direct(
             model, intervals, self.q_zmp, self.r_jerk, 0.0, "jerk", S
         )
         M = self.M = len(intervals)
-        self.sample_index = np.rint(np.cumsum(intervals) / model.dt_s).astype(int)
-        self.interval_start = np.r_[0, self.sample_index[:-1]]
         self.H1 = mats.hessian[:M, :M]
         self.H1_inv = cho_solve(cho_factor(self.H1), np.eye(M))
         self.G_r = mats.gradient_map[:M, 6 : 6 + M]  # d^2 J / dz dr, per axis
