@@ -179,3 +179,22 @@ def test_the_recovery_bars_name_a_generator_run_in_one_mode_only(monkeypatch, tm
     drawn = {c.get_label() for ax in figures[-1].axes for c in ax.containers}
     assert drawn == {"a", "b", "stepping"} and drawn <= shown
     plots.plt.close("all")
+
+
+def test_the_top_view_draws_the_feet_a_generator_chose(tmp_path):
+    """A run with ``footsteps`` (mpc-stepping's chosen positions) gets one dashed outline
+    per step at those positions, named once in the legend."""
+    ref = get_scenario("straight:ramped")
+    chosen = np.array([[s.foot.x, s.foot.y] for s in ref.plan.steps])
+    chosen[3] += [0.2, 0.0]  # one step moved forward
+    com = np.zeros((ref.n, 3, 2))
+    com[:, 0] = ref.zmp
+    fig, ax = plots.plt.subplots()
+    trajectory_plots.top_view(ref, [("g", {"com": com, "footsteps": chosen})], tmp_path, "t", ax)
+    dashed = [p for p in ax.patches if p.get_linestyle() == "--"]
+    assert len(dashed) == len(ref.plan.steps)
+    moved = dashed[3].get_xy()[:, 0]
+    assert abs(moved.mean() - chosen[3, 0]) < 0.05  # the outline sits at the chosen x
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels.count("g: the feet it chose") == 1
+    plots.plt.close("all")

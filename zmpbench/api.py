@@ -179,7 +179,8 @@ def plot(
     runs = [
         (
             run.generator,
-            {"t": run.t, "zmp_ref": reference.zmp, "com": run.com, "zmp_claimed": run.zmp_claimed},
+            {"t": run.t, "zmp_ref": reference.zmp, "com": run.com, "zmp_claimed": run.zmp_claimed}
+            | ({"footsteps": run.extras["footsteps"]} if "footsteps" in run.extras else {}),
         )
         for run in (trajectory, *others)
     ]

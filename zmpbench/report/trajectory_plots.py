@@ -4,6 +4,7 @@ figures are :mod:`zmpbench.report.plots`, which re-exports these."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -83,6 +84,19 @@ def top_view(
         ax.plot(
             data["com"][:, 0, 0], data["com"][:, 0, 1], color=f"C{j}", lw=1.0, label=f"{label}: CoM"
         )
+        if reference.plan is not None and data.get("footsteps") is not None:
+            # a generator that places its own footsteps (mpc-stepping): where it put them
+            plan = reference.plan
+            for i, (step, (x, y)) in enumerate(zip(plan.steps, data["footsteps"], strict=True)):
+                moved = foot_polygon(
+                    replace(step.foot, x=float(x), y=float(y)),
+                    plan.foot_length_m,
+                    plan.foot_width_m,
+                )
+                ax.fill(
+                    *np.vstack([moved, moved[:1]]).T, facecolor="none", edgecolor=f"C{j}", lw=1.0,
+                    ls="--", label=f"{label}: the feet it chose" if i == 0 else None,
+                )  # fmt: skip
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
