@@ -27,6 +27,20 @@ def stepped():
     return get_scenario("straight:stepped")
 
 
+@pytest.fixture(scope="session")
+def talos():
+    """The Talos robot (the robots extra); a module that uses it skips where unavailable."""
+    from zmpbench.robots import get_robot
+
+    return get_robot("talos")
+
+
+@pytest.fixture(scope="session")
+def talos_model(talos) -> CartTable:
+    """The cart-table at Talos' half-sitting CoM height."""
+    return CartTable(com_height_m=talos.com_height_m)
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(0)

@@ -7,19 +7,14 @@ import pytest
 
 pytest.importorskip("pinocchio")
 
-from zmpbench import CartTable, make, run
+from zmpbench import make, run
 from zmpbench.reference import Reference
-from zmpbench.robots import get_robot, robot_unavailable_reason
+from zmpbench.robots import robot_unavailable_reason
 from zmpbench.robots.evaluate import multibody_metrics, whole_body
 from zmpbench.scenarios import get_scenario
 
 if robot_unavailable_reason("talos"):
     pytest.skip(robot_unavailable_reason("talos"), allow_module_level=True)
-
-
-@pytest.fixture(scope="module")
-def talos_model():
-    return CartTable(com_height_m=get_robot("talos").com_height_m)
 
 
 def _multibody(generator, reference, model, **params):

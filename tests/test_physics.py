@@ -12,7 +12,7 @@ import pytest
 pin = pytest.importorskip("pinocchio")
 mujoco = pytest.importorskip("mujoco")
 
-from zmpbench import CartTable, make, run
+from zmpbench import make, run
 from zmpbench.bench import Job, evaluate
 from zmpbench.cli import main
 from zmpbench.errors import OutOfReach, ScenarioError
@@ -33,16 +33,6 @@ from zmpbench.scenarios import get_scenario
 
 if robot_unavailable_reason("talos"):
     pytest.skip(robot_unavailable_reason("talos"), allow_module_level=True)
-
-
-@pytest.fixture(scope="module")
-def talos():
-    return get_robot("talos")
-
-
-@pytest.fixture(scope="module")
-def talos_model(talos):
-    return CartTable(com_height_m=talos.com_height_m)
 
 
 @pytest.fixture(scope="module")

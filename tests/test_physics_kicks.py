@@ -15,7 +15,7 @@ pin = pytest.importorskip("pinocchio")
 mujoco = pytest.importorskip("mujoco")
 
 from zmpbench import CartTable, make, run
-from zmpbench.robots import get_robot, robot_unavailable_reason
+from zmpbench.robots import robot_unavailable_reason
 from zmpbench.robots.kicks import PhysicsKicks
 from zmpbench.robots.physics import build
 from zmpbench.robots.replay import Replay
@@ -25,11 +25,6 @@ if robot_unavailable_reason("talos"):
 
 ROOT = Path(__file__).parent.parent
 KICK_PLAN = ROOT / "experiments" / "plans" / "kick-straight.toml"
-
-
-@pytest.fixture(scope="module")
-def talos():
-    return get_robot("talos")
 
 
 def _momentum(pm, data):

@@ -32,16 +32,6 @@ if robot_unavailable_reason("talos"):
 
 
 @pytest.fixture(scope="module")
-def talos():
-    return get_robot("talos")
-
-
-@pytest.fixture(scope="module")
-def talos_model(talos):
-    return CartTable(com_height_m=talos.com_height_m)
-
-
-@pytest.fixture(scope="module")
 def straight_walk(talos, talos_model):
     """kajita-preview on straight at Talos' height, executed by Talos."""
     reference = get_scenario("straight")
