@@ -19,15 +19,25 @@ from zmpbench.scenarios import get_scenario
 from zmpbench.trajectory import load_trajectory
 
 
-def saved_runs(rows: pd.DataFrame, ctx: SectionContext) -> list[tuple[str, dict]]:
-    """(label, trajectory) of every row whose saved trajectory has an extract, in order;
-    trajectories as :func:`zmpbench.trajectory.load_trajectory` reads them."""
+def saved_rows(
+    rows: pd.DataFrame, ctx: SectionContext, needs: str | None = None
+) -> list[tuple[pd.Series, dict]]:
+    """(row, trajectory) of every row whose saved trajectory has an extract (holding the
+    array ``needs``, where given), in order; trajectories as
+    :func:`zmpbench.trajectory.load_trajectory` reads them."""
     out = []
     for _, row in rows.iterrows():
         name = row.get("trajectory_file")
         if isinstance(name, str) and ctx.trajectory_path(name).exists():
-            out.append((label(row), load_trajectory(ctx.trajectory_path(name))))
+            data = load_trajectory(ctx.trajectory_path(name))
+            if needs is None or data.get(needs) is not None:
+                out.append((row, data))
     return out
+
+
+def saved_runs(rows: pd.DataFrame, ctx: SectionContext) -> list[tuple[str, dict]]:
+    """(label, trajectory) of every row whose saved trajectory has an extract, in order."""
+    return [(label(row), data) for row, data in saved_rows(rows, ctx)]
 
 
 def by_generator(rows: pd.DataFrame, ctx: SectionContext) -> dict[str, dict]:

@@ -47,8 +47,8 @@ from zmpbench.report.tables import (
     stem_of,
     swing_clearance_of,
 )
+from zmpbench.report.trajectories import saved_rows
 from zmpbench.robots.swing import CLEARANCE_M
-from zmpbench.trajectory import load_trajectory
 
 #: the side-by-side table: results column -> title (errors at the worst scenario)
 COLUMNS = {
@@ -297,13 +297,7 @@ def _ranking(sel: pd.DataFrame, spec: ReportSpec, convention: str) -> str:
 def _figures(ok: pd.DataFrame, ctx: SectionContext, spec: ReportSpec) -> list[Block]:
     out: list[Block] = []
     for scenario, group in ok.groupby("scenario", sort=False):
-        runs = []
-        for _, row in group.iterrows():
-            name = row.get("trajectory_file")
-            if isinstance(name, str) and ctx.trajectory_path(name).exists():
-                data = load_trajectory(ctx.trajectory_path(name))
-                if data.get("zmp_multibody") is not None:
-                    runs.append((row, data))
+        runs = saved_rows(group, ctx, "zmp_multibody")
         if not runs:
             continue
         filename = f"{stem_of(scenario)}-multibody.png"

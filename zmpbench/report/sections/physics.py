@@ -23,7 +23,7 @@ from zmpbench.report.blocks import Block, Table, Text
 from zmpbench.report.context import SectionContext
 from zmpbench.report.spec import ReportSpec
 from zmpbench.report.tables import MM, ok_rows, stem_of
-from zmpbench.trajectory import load_trajectory
+from zmpbench.report.trajectories import saved_rows
 
 #: the per-generator table: column -> (title, aggregate over scenarios, scale)
 COLUMNS = {
@@ -318,13 +318,7 @@ def _figures(ok: pd.DataFrame, ctx: SectionContext, spec: ReportSpec) -> list[Bl
     if order is not None:
         saved = saved.assign(_o=order).sort_values("_o", kind="stable")
     for (robot, scenario), group in saved.groupby(["robot", "scenario"], sort=False):
-        runs = []
-        for _, row in group.iterrows():
-            path = ctx.trajectory_path(row["trajectory_file"])
-            if path.exists():
-                data = load_trajectory(path)
-                if data.get("cop") is not None:
-                    runs.append((row, data))
+        runs = saved_rows(group, ctx, "cop")
         if not runs:
             continue
         filename = f"{robot}-{stem_of(scenario)}-physics.png"
