@@ -6,12 +6,12 @@ OSError when imported. Fake packages on the path that raise exactly that stand i
 """
 
 import os
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from tests.doubles import zmpbench_process
 from zmpbench import OfflineGenerator, registry
 from zmpbench.bench import Job, evaluate
 from zmpbench.errors import MissingDependency
@@ -106,14 +106,7 @@ def broken_pinocchio_and_placo(tmp_path_factory):
 
 
 def cli(args, env, cwd):
-    return subprocess.run(
-        [sys.executable, "-m", "zmpbench", *args],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    return zmpbench_process(*args, cwd=cwd, env=env, timeout=300)
 
 
 def table_row(out: str, key: str) -> str:
