@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 
 from zmpbench.bench import Job
@@ -164,3 +165,58 @@ def test_rows_carry_their_command_and_a_skip_never_replaces_a_measured_row(tmp_p
     run_batches([Batch("b", [job], Replay("failed"))], store, command="zmpbench run e --rerun")
     (failed,) = store.read().to_dict("records")
     assert failed["status"] == "failed" and failed["command"] == "zmpbench run e --rerun"
+
+
+class Recording:
+    """An in-process executor that evaluates every job and records which it ran."""
+
+    def __init__(self) -> None:
+        self.ran: list[Job] = []
+
+    def map_unordered(self, jobs):
+        from zmpbench.bench import evaluate
+
+        for job in jobs:
+            self.ran.append(job)
+            yield {**evaluate(job), "wall_ms": 12.5}
+
+
+def test_a_run_several_experiments_ask_for_runs_once_and_each_gets_its_row(tmp_path):
+    from zmpbench.model import CartTable
+
+    scenario = "straight-v1:ramped"
+    fresh = Job("memory", scenario, "kajita-preview", fresh_process=True)
+    shared = Job("overview", scenario, "kajita-preview")
+    alone = Job("timing", scenario, "kajita-preview")
+    other_model = Job("model-error", scenario, "kajita-preview", model=CartTable(0.9))
+    saves = Job("figures", scenario, "kajita-preview", trajectory_dir=str(tmp_path / "t"))
+    executors = {name: Recording() for name in ("shared", "alone", "fresh")}
+    batches = [
+        Batch("shared", [shared, other_model, saves], executors["shared"]),
+        Batch("one at a time", [alone], executors["alone"], rank=1),
+        Batch("fresh interpreter", [fresh], executors["fresh"], rank=0),
+    ]
+    store = ResultsStore(tmp_path / "results.csv")
+    summary = run_batches(batches, store, progress=False)
+    # the fresh interpreter's run serves the shared and the one-at-a-time experiments; a
+    # different model is other work, and a run that saves its trajectory is kept first
+    assert executors["fresh"].ran == [fresh] and executors["alone"].ran == []
+    assert executors["shared"].ran == [other_model, saves]
+    rows = store.read().set_index("experiment")
+    assert summary.ran == 5 and sorted(rows.index) == sorted(
+        ["memory", "overview", "timing", "model-error", "figures"]
+    )
+    for name in ("overview", "timing"):
+        copy, source = rows.loc[name], rows.loc["memory"]
+        assert copy["measured_in"] == "memory" and pd.isna(copy["wall_ms"])
+        assert copy["run_key"] == {"overview": shared, "timing": alone}[name].key
+        assert copy["zmp_realized_max_m"] == source["zmp_realized_max_m"]  # one run's row
+    assert pd.isna(rows.loc["memory", "measured_in"]) and rows.loc["memory", "wall_ms"] > 0
+    assert rows.loc["figures", "trajectory_file"] and pd.isna(rows.loc["memory", "trajectory_file"])
+    assert rows.loc["model-error", "com_height_m"] != rows.loc["memory", "com_height_m"]
+    # resumed: nothing runs again
+    again = {name: Recording() for name in executors}
+    for batch, name in zip(batches, ("shared", "alone", "fresh"), strict=True):
+        object.__setattr__(batch, "executor", again[name])
+    assert run_batches(batches, store, progress=False).resumed == 5
+    assert not any(e.ran for e in again.values())

@@ -275,7 +275,8 @@ def test_varied_parameters_and_lengths_in_prose():
 def test_wall_times_add_up_per_experiment_and_in_total():
     """Each experiment's summed wall time is the sum of its rows', its share that sum over
     the runs at once; the total line is the sum of the experiments' lines; a skipped row
-    ran nothing and a row without a wall time is a run without a time."""
+    ran nothing, nor did a row copied from another experiment's run, and a row without a
+    wall time is a run without a time."""
     rows = to_frame(
         [
             {"experiment": "a", "status": "ok", "wall_ms": 1000.0, "slots": 2},
@@ -283,6 +284,7 @@ def test_wall_times_add_up_per_experiment_and_in_total():
             {"experiment": "b", "status": "ok", "wall_ms": 2500.0, "slots": 1},
             {"experiment": "b", "status": "skipped", "wall_ms": 9000.0, "slots": 1},
             {"experiment": "c", "status": "ok"},  # measured before wall times were
+            {"experiment": "c", "status": "ok", "measured_in": "a", "slots": 2},  # a copy
         ]
     )
     table = timing.wall_times(rows).set_index("experiment")

@@ -8,6 +8,12 @@ interpreter), appends every row to the store the moment it finishes and shows on
 progress bar for the whole run. Interrupted (Ctrl-C, SIGTERM) it stops its children and
 keeps every finished row; at the end the store keeps only the newest row of each key.
 
+A run that several experiments ask for (the same generator, parameters, scenario, model,
+loop, robot and repeats: the 500 s walks of ``overview`` and ``memory``, say) runs once,
+in the quietest batch that has it (a fresh interpreter before one at a time before
+shared), and its row is written for each of them; the copies name the experiment that
+ran it (``measured_in``) and have no ``wall_ms``, so that no wall time is counted twice.
+
 Every row it writes carries the command that measured it and the versions of the packages
 it ran with (``command``, ``packages``), next to the machine and time ``evaluate`` stamps:
 the report's provenance is read from the rows, so a resumed row keeps its own. A run
@@ -17,6 +23,7 @@ key (on another machine, say): that row stays, and a later run here tries again.
 
 from __future__ import annotations
 
+import dataclasses
 import signal
 import sys
 import time
@@ -49,6 +56,8 @@ class Batch:
     name: str
     jobs: list[Job]
     executor: Executor
+    #: of jobs that several batches hold, the one of the lowest rank runs (quietest first)
+    rank: int = 2
 
 
 @dataclass
@@ -94,14 +103,59 @@ def plan_batches(
         shared, fresh = fresh + shared, []
     batches = [
         Batch("shared", _unique(shared), executor),
-        Batch("one at a time", _unique(alone), LocalExecutor(1, timeout_s)),
-        Batch("fresh interpreter", _unique(fresh), FreshProcessExecutor(timeout_s)),
+        Batch("one at a time", _unique(alone), LocalExecutor(1, timeout_s), rank=1),
+        Batch("fresh interpreter", _unique(fresh), FreshProcessExecutor(timeout_s), rank=0),
     ]
     return [b for b in batches if b.jobs]
 
 
 def _unique(jobs: list[Job]) -> list[Job]:
     return list(dict.fromkeys(jobs))
+
+
+def _work(job: Job) -> Job:
+    """What a job computes, whichever experiment asks for it (equal for equal work)."""
+    return dataclasses.replace(job, experiment="", trajectory_dir=None, fresh_process=False)
+
+
+def share_work(batches: Sequence[Batch]) -> tuple[list[Batch], dict[str, list[Job]]]:
+    """The batches with each job that other experiments also ask for kept once, and, per
+    kept job's key, the jobs whose rows are copies of its row. The kept one is the job of
+    the lowest batch rank, in a fresh interpreter first (it measures memory too); a job
+    that saves its trajectory is kept before one that does not, and one that saves it
+    elsewhere than the kept one is not a copy (it runs itself)."""
+    candidates: dict[Job, list[tuple[int, Job]]] = {}
+    for batch in batches:
+        for job in batch.jobs:
+            rank = 0 if job.fresh_process else batch.rank
+            candidates.setdefault(_work(job), []).append((rank, job))
+    copies: dict[str, list[Job]] = {}
+    dropped: set[str] = set()
+    for group in candidates.values():
+        if len(group) < 2:
+            continue
+        group.sort(key=lambda item: (item[0], item[1].trajectory_dir is None))
+        kept = group[0][1]
+        for _, job in group[1:]:
+            if job.key != kept.key and job.trajectory_dir in (None, kept.trajectory_dir):
+                copies.setdefault(kept.key, []).append(job)
+                dropped.add(job.key)
+    kept_batches = [
+        dataclasses.replace(b, jobs=[j for j in b.jobs if j.key not in dropped]) for b in batches
+    ]
+    return [b for b in kept_batches if b.jobs], copies
+
+
+def copied_row(row: dict[str, Any], job: Job) -> dict[str, Any]:
+    """``row``, measured for another experiment's job, as the row of ``job``."""
+    return {
+        **row,
+        "experiment": job.experiment,
+        "run_key": job.key,
+        "trajectory_file": row.get("trajectory_file") if job.trajectory_dir else None,
+        "wall_ms": None,
+        "measured_in": row.get("experiment"),
+    }
 
 
 class Interrupted(Exception):
@@ -226,23 +280,27 @@ def run_batches(
             jobs = [j for j in _unique(batch.jobs) if j.key not in done]
             summary.resumed += len(_unique(batch.jobs)) - len(jobs)
             if jobs:
-                todo.append(Batch(batch.name, jobs, batch.executor))
-        bar = Progress(sum(len(b.jobs) for b in todo)) if progress else None
+                todo.append(dataclasses.replace(batch, jobs=jobs))
+        todo, copies = share_work(todo)
+        total = sum(len(b.jobs) for b in todo) + sum(map(len, copies.values()))
+        bar = Progress(total) if progress else None
         try:
             with _sigterm_interrupts() as terminated:
                 for batch in todo:
                     # how many runs ran at once beside this row's (its wall time's share)
                     slots = {"slots": getattr(batch.executor, "n_jobs", None)}
                     with closing(batch.executor.map_unordered(batch.jobs)) as rows:
-                        for row in rows:
-                            if row.get("status") == "skipped" and row.get("run_key") in measured:
-                                summary.kept_measured += 1  # keep what was measured
-                            else:
-                                store.append([{**row, **stamp, **slots}])
-                                summary.ran += 1
-                            summary.failed += row.get("status") == "failed"
-                            if bar is not None:
-                                bar.update(row)
+                        for first in rows:
+                            others = copies.get(first.get("run_key"), [])
+                            for row in [first, *(copied_row(first, job) for job in others)]:
+                                if row.get("status") == "skipped" and row["run_key"] in measured:
+                                    summary.kept_measured += 1  # keep what was measured
+                                else:
+                                    store.append([{**row, **stamp, **slots}])
+                                    summary.ran += 1
+                                summary.failed += row.get("status") == "failed"
+                                if bar is not None:
+                                    bar.update(row)
                             if terminated[0]:  # its exception lost in an ignored callback
                                 raise Interrupted()
         except (KeyboardInterrupt, Interrupted):

@@ -106,6 +106,7 @@ COLUMNS.update(
         "command": "string",
         "packages": "string",
         "run_key": "string",
+        "measured_in": "string",
     }
 )
 

@@ -162,6 +162,7 @@ def wall_time_blocks(ctx: SectionContext) -> list[Block]:
     if ctx.results is None or "wall_ms" not in ctx.results:
         return []
     table = wall_times(ctx.results)
+    copies = copied_rows(ctx.results)
     total = table.iloc[-1]
     if not total["timed runs"]:  # rows measured before wall times were recorded
         return []
@@ -182,9 +183,23 @@ def wall_time_blocks(ctx: SectionContext) -> list[Block]:
             "elapsed time at the runs at once they had; a run's start-up before its first "
             "run and the extracts and report after the last are not included"
             + (f"; {untimed} rows do not record their wall time." if untimed else ".")
+            + (
+                f" {len(copies)} rows are copies of an identical run in another experiment "
+                f"(`measured_in`: {', '.join(sorted(copies.unique()))}), counted there."
+                if len(copies)
+                else ""
+            )
         )
     )
     return out
+
+
+def copied_rows(rows: pd.DataFrame) -> pd.Series:
+    """Of ``rows``, the experiment that measured each row copied from its identical run in
+    another experiment (``measured_in``; :func:`zmpbench.campaign.share_work`)."""
+    if "measured_in" not in rows:
+        return pd.Series(dtype=object)
+    return rows["measured_in"].dropna()
 
 
 def _pareto_blocks(
@@ -281,8 +296,11 @@ def wall_times(rows: pd.DataFrame) -> pd.DataFrame:
     first, and a total line :data:`ALL_EXPERIMENTS`: runs, how many ran at once,
     the runs' wall time summed [s], that sum divided by the runs at once (the experiment's
     share of the run's elapsed time) [s] and the longest run [s]. Rows that predate the
-    columns count as runs without a time."""
+    columns count as runs without a time; a row copied from another experiment's run
+    (:func:`copied_rows`) is no run of its own."""
     rows = rows[rows["status"] != "skipped"] if "status" in rows else rows
+    if "measured_in" in rows:
+        rows = rows[rows["measured_in"].isna()]
     wall_s = pd.to_numeric(rows.get("wall_ms"), errors="coerce") / 1e3
     slots = pd.to_numeric(rows.get("slots"), errors="coerce")
     frame = pd.DataFrame({"experiment": rows["experiment"], "wall_s": wall_s, "slots": slots})
