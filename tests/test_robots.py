@@ -367,3 +367,34 @@ def test_a_subtree_s_part_of_the_gap_is_the_sum_over_its_bodies(talos, straight_
         expected = np.array([-total[1], total[0]]) / fz
         scale = np.abs(expected).max()
         assert np.abs(parts[0, r] - expected).max() <= 1e-2 * scale + 1e-9
+
+
+def test_jobs_of_one_run_share_the_evaluation_of_one_pattern(
+    straight_walk, talos_model, monkeypatch
+):
+    """Within a run's shared folder the same pattern on the same robot is solved once and
+    read back equal; another pattern, or a generator's own use (share=False), solves."""
+    from zmpbench.robots import evaluate as evaluate_module
+    from zmpbench.shared import shared_folder
+
+    reference, traj, direct = straight_walk
+    solved = []
+    real = evaluate_module.solve_motion
+    monkeypatch.setattr(
+        evaluate_module, "solve_motion", lambda *a, **k: solved.append(1) or real(*a, **k)
+    )
+    com = traj.com[:, 0, :]
+    with shared_folder():
+        first = whole_body(com, reference.plan, talos_model, "talos", share=True)
+        again = whole_body(com.copy(), reference.plan, talos_model, "talos", share=True)
+        assert len(solved) == 1
+        shifted = com + np.array([1e-4, 0.0])
+        other = whole_body(shifted, reference.plan, talos_model, "talos", share=True)
+        whole_body(com, reference.plan, talos_model, "talos")
+        assert len(solved) == 3
+    assert again.seconds == first.seconds  # the stored evaluation, not a new one
+    scale = np.abs(direct.zmp).max()
+    for body in (first, again):
+        assert np.abs(body.zmp - direct.zmp).max() <= 1e-12 * scale
+        assert np.abs(body.motion.q - direct.motion.q).max() <= 1e-12
+    assert np.abs(other.zmp - direct.zmp).max() > 0

@@ -9,6 +9,8 @@ See ``docs/methods.md#whole-body-validation``.
 
 from __future__ import annotations
 
+import hashlib
+import pickle
 import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -25,6 +27,7 @@ from zmpbench.robots.dynamics import leg_roots, multibody_zmp_parts
 from zmpbench.robots.ik import WholeBodyMotion, solve_motion
 from zmpbench.robots.model import Robot
 from zmpbench.robots.swing import CLEARANCE_M, foot_motion
+from zmpbench.shared import shared
 from zmpbench.trajectory import Trajectory
 
 if TYPE_CHECKING:  # pandas only for the joints file: a multibody run needs none
@@ -65,9 +68,16 @@ def whole_body(
     model: CartTable,
     robot: str,
     clearance_m: float = CLEARANCE_M,
+    share: bool = False,
 ) -> WholeBody:
     """Execute CoM positions com_xy (n, 2) [m] at the constant height ``model.com_height_m``
     with the feet of ``plan`` on robot ``robot``; the ZMP with ``model.gravity``.
+
+    ``share``: the evaluation is a deterministic function of these inputs, so the jobs of
+    one run that execute the same pattern on the same robot (the multibody, physics and
+    model-error experiments) compute it once (:mod:`zmpbench.shared`), ``seconds`` being
+    the time it took there; a generator's own use (``kajita-2stage``, whose compute it is
+    part of) never shares.
 
     Raises ScenarioError without a plan, MissingDependency without the ``robots`` extra.
     """
@@ -77,13 +87,25 @@ def whole_body(
             "scenario or a plan file, not a ZMP CSV)"
         )
     body = get_robot(robot)
-    t0 = time.perf_counter()
-    n = com_xy.shape[0]
-    feet = foot_motion(plan, model.dt_s, n, clearance_m)
-    com = np.column_stack([com_xy, np.full(n, model.com_height_m)])
-    motion = solve_motion(body, com, feet)
-    zmp, _, parts = multibody_zmp_parts(body, motion.q, model.dt_s, model.gravity, leg_roots(body))
-    return WholeBody(body, motion, zmp, time.perf_counter() - t0, parts.sum(axis=1))
+
+    def compute() -> tuple[WholeBodyMotion, np.ndarray, float, np.ndarray]:
+        t0 = time.perf_counter()
+        n = com_xy.shape[0]
+        feet = foot_motion(plan, model.dt_s, n, clearance_m)
+        com = np.column_stack([com_xy, np.full(n, model.com_height_m)])
+        motion = solve_motion(body, com, feet)
+        zmp, _, parts = multibody_zmp_parts(
+            body, motion.q, model.dt_s, model.gravity, leg_roots(body)
+        )
+        return motion, zmp, time.perf_counter() - t0, parts.sum(axis=1)
+
+    if share:
+        inputs = pickle.dumps((np.asarray(com_xy), plan, model, robot, clearance_m), protocol=4)
+        key = "whole body " + hashlib.sha1(inputs).hexdigest()
+        motion, zmp, seconds, legs = shared(key, compute)[0]
+    else:
+        motion, zmp, seconds, legs = compute()
+    return WholeBody(body, motion, zmp, seconds, legs)
 
 
 def multibody_metrics(
@@ -154,7 +176,7 @@ def multibody_row(
     failed whole-body evaluation fails the row); return the series to save with the run's
     trajectory: ``zmp_multibody`` (n, 2) [m], NaN at the first and last sample."""
     try:
-        body = whole_body(traj.com[:, 0, :], reference.plan, model, robot, clearance_m)
+        body = whole_body(traj.com[:, 0, :], reference.plan, model, robot, clearance_m, share=True)
         metrics, extras = multibody_metrics(body, traj, reference, model)
     except Exception as exc:
         row.update(status="failed", error=f"multibody: {type(exc).__name__}: {exc}")

@@ -48,7 +48,7 @@ def execute(
     from zmpbench.robots.swing import swings
 
     check_physics(robot, reference.plan, mode)
-    body = whole_body(com_xy, reference.plan, model, robot)
+    body = whole_body(com_xy, reference.plan, model, robot, share=True)
     pm = build(body.robot)
     sim = simulate(pm, body.motion.q, model.dt_s, mode, com_xy, reference.zmp, kick=kick)
     k0 = int(round(reference.plan.standing_start_s / model.dt_s))

@@ -55,7 +55,7 @@ class PhysicsKicks:
             raise ScenarioError(f"a kick's direction must be a non-zero vector, got {direction}")
         self.unit = unit / np.linalg.norm(unit)
         self.tick = tick
-        self.body = whole_body(com_xy, reference.plan, model, robot)
+        self.body = whole_body(com_xy, reference.plan, model, robot, share=True)
         self.replay = Replay(build(self.body.robot), self.body.motion.q, model.dt_s, mode,
                              com_xy, reference.zmp)  # fmt: skip
         _, self.start = self.replay.run(stop_at=tick)
