@@ -293,3 +293,29 @@ def test_a_log_figure_does_not_depend_on_the_last_bits_of_its_values(tmp_path):
         moved[column] *= 1.0 + 2.0 * np.finfo(float).eps
     assert not moved.equals(frame)
     assert drawn(moved, "moved.png") == drawn(frame, "committed.png")
+
+
+def test_sections_built_by_forked_workers_are_those_built_in_process(
+    quick_report, tmp_path, monkeypatch
+):
+    """build_sections forks one worker per core; on one core it builds in process: the
+    same blocks and the same figure bytes either way."""
+    from zmpbench.report import build_sections
+    from zmpbench.report.context import SectionContext
+
+    experiment = load_experiment(ROOT / "experiments" / "overview.toml", quick=True)
+    rows = ResultsStore(quick_report / "results.csv").latest()
+
+    def tasks(folder: Path) -> list:
+        contexts = [
+            SectionContext("overview", experiment.title, "", folder / part, quick_report, rows)
+            for part in ("a", "b")
+        ]
+        return [(experiment, rows, ctx) for ctx in contexts]
+
+    built = {}
+    for cores in ({0}, {0, 1}):
+        monkeypatch.setattr(os, "sched_getaffinity", lambda pid, cores=cores: cores, raising=False)
+        built[len(cores)] = build_sections(tasks(tmp_path / str(len(cores))))
+    assert [[type(b) for b in s] for s in built[1]] == [[type(b) for b in s] for s in built[2]]
+    assert files_of(tmp_path / "1") == files_of(tmp_path / "2") != {}

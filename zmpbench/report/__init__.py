@@ -78,7 +78,6 @@ def build_reports(
     """
     from zmpbench.report.blocks import Table, Text, anchor, inline_html, to_html, to_markdown
     from zmpbench.report.context import SectionContext
-    from zmpbench.report.sections import load_builder
     from zmpbench.report.sections.findings import findings_section
 
     reports_dir.mkdir(parents=True, exist_ok=True)
@@ -112,6 +111,7 @@ def build_reports(
         )
     findings = findings_section(results, experiments)
     sections_out: list[tuple[str, list[Block]]] = [("Findings", findings)] if findings else []
+    tasks = []
     for experiment in sorted(experiments, key=lambda e: e.order):
         rows = results[results["experiment"] == experiment.name]
         if rows.empty:
@@ -124,12 +124,13 @@ def build_reports(
             data_dir,
             results,
         )
+        tasks.append((experiment, rows, ctx))
+    for (experiment, rows, _), built in zip(tasks, build_sections(tasks), strict=True):
         blocks: list[Block] = [
             Text(" ".join(experiment.description.split())),
             Text(provenance(rows)),
         ]
-        blocks += load_builder(experiment.report.builder)(rows, ctx, experiment.report)
-        sections_out.append((experiment.title, blocks))
+        sections_out.append((experiment.title, blocks + built))
     if len(failures) or len(skipped):
         table = pd.concat([failures, skipped])[
             ["experiment", "scenario", "generator", "params", "status", "error"]
@@ -163,6 +164,49 @@ def build_reports(
         ]
     (reports_dir / "index.html").write_text(HTML_PAGE.replace("{body}", "\n".join(body)))
     return reports_dir / "REPORT.md"
+
+
+#: the sections being built by :func:`build_sections`, read by its forked workers
+_TASKS: list = []
+
+
+def _build_section(index: int) -> list[Block]:
+    from zmpbench.report.sections import load_builder
+
+    experiment, rows, ctx = _TASKS[index]
+    return load_builder(experiment.report.builder)(rows, ctx, experiment.report)
+
+
+def build_sections(tasks: list) -> list[list[Block]]:
+    """Each (experiment, rows, context)'s section blocks, built by its builder; most of
+    the time is drawing figures, so the sections are built by forked workers, one per
+    core the process may use (at most 4), where the platform forks; in order either way.
+    A builder's exception is raised here as it would be in-process."""
+    import os
+
+    workers = min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1)
+    if workers < 2 or len(tasks) < 2 or "fork" not in _start_methods():
+        _TASKS[:] = tasks
+        try:
+            return [_build_section(i) for i in range(len(tasks))]
+        finally:
+            _TASKS.clear()
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    _TASKS[:] = tasks  # the forked workers inherit them: nothing large is pickled
+    try:
+        context = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(workers, mp_context=context) as pool:
+            return list(pool.map(_build_section, range(len(tasks))))
+    finally:
+        _TASKS.clear()
+
+
+def _start_methods() -> list[str]:
+    import multiprocessing
+
+    return multiprocessing.get_all_start_methods()
 
 
 def with_legends(blocks: Sequence[Block]) -> list[Block]:
