@@ -258,6 +258,32 @@ def test_a_solver_that_did_not_converge_still_gives_the_exact_answer(model):
     assert np.abs(stopped.com - anchor.com).max() < 1e-9 * max(scale, 1.0)
 
 
+def test_the_back_end_is_built_at_its_first_solve_and_the_walk_is_the_same(model, monkeypatch):
+    """A back end built at the first tick that calls it drives the walk an eagerly built
+    one does (OSQP stopped at 10 iterations: many solves, A's values changing); on a
+    nominal walk, which the shortcut and the active-set search settle, it is never built."""
+    from zmpbench.api import build_reference
+    from zmpbench.generators.mpc import LinearMpc
+    from zmpbench.scenarios import straight_steps
+
+    ref = build_reference(straight_steps(4), name="four-steps")
+    ref = replace(ref, zmp=ref.zmp * [1.0, 1.8], x0=None)
+    params = dict(r_jerk=1e-3, mpc_dt_s=0.1, horizon=16, max_iter=10)
+    lazy_gen = make("mpc", **params)
+    lazy = run(lazy_gen, ref, model)
+    setup = LinearMpc.setup
+    monkeypatch.setattr(LinearMpc, "setup", lambda self, m: (setup(self, m), self.backend))
+    eager_gen = make("mpc", **params)
+    eager = run(eager_gen, ref, model)
+    assert eager_gen._backend is not None and sum(lazy.extras["solver_status"].values()) > 0
+    assert lazy.extras["solver_status"] == eager.extras["solver_status"]
+    assert np.abs(lazy.com - eager.com).max() <= 1e-12 * np.abs(eager.com).max()
+    monkeypatch.undo()
+    nominal = make("mpc")
+    traj = run(nominal, get_scenario("straight:ramped"), model)
+    assert traj.ok and not traj.extras["solver_status"] and nominal._backend is None
+
+
 def test_riccati_terminal_needs_the_jerk_cost():
     with pytest.raises(ParameterError, match="terminal='riccati' needs jerk_term='jerk'"):
         make("mpc", jerk_term="increment")

@@ -356,6 +356,28 @@ def available_solvers() -> list[str]:
     return names
 
 
+def import_backend(solver: str) -> None:
+    """Import the packages of back end ``solver`` (its one-time import is no set-up);
+    MissingDependency where it is not installed here, as :func:`make_backend` would
+    raise it."""
+    if solver == "osqp":
+        import osqp  # noqa: F401
+    elif solver.startswith("casadi-"):
+        import casadi as ca
+
+        if not ca.has_conic(solver.removeprefix("casadi-")):
+            raise MissingDependency(
+                f"this CasADi build has no conic plugin {solver.removeprefix('casadi-')!r} "
+                f"(or cannot load the solver it wraps); usable here: "
+                f"{', '.join(available_solvers())}"
+            )
+    else:
+        import qpsolvers
+
+        if solver.removeprefix("qpsolvers-") not in qpsolvers.available_solvers:
+            raise MissingDependency(missing_solver_message(solver, available_solvers()))
+
+
 def make_backend(
     solver: str, P, A, eps: float, max_iter: int, osqp_settings: dict | None = None
 ) -> QpBackend:
@@ -366,13 +388,6 @@ def make_backend(
     if solver == "osqp":
         return OsqpBackend(P, A, eps, max_iter, **(osqp_settings or {}))
     if solver.startswith("casadi-"):
-        import casadi as ca
-
-        plugin = solver.removeprefix("casadi-")
-        if not ca.has_conic(plugin):  # a known plugin (check_solver) this build lacks
-            raise MissingDependency(
-                f"this CasADi build has no conic plugin {plugin!r} (or cannot load the "
-                f"solver it wraps); usable here: {', '.join(available_solvers())}"
-            )
-        return CasadiConicBackend(P, A, eps, max_iter, plugin)
+        import_backend(solver)  # a known plugin (check_solver) this build may lack
+        return CasadiConicBackend(P, A, eps, max_iter, solver.removeprefix("casadi-"))
     return QpsolversBackend(P, A, eps, max_iter, solver.removeprefix("qpsolvers-"))

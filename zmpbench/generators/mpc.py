@@ -58,7 +58,8 @@ from zmpbench.generators.mpc_prediction import (
 from zmpbench.geometry import MAX_EDGES
 from zmpbench.model import CartTable
 from zmpbench.params import check_choice, check_flag, check_non_negative, check_positive
-from zmpbench.qp import QpBackend, active_rows, check_solver, kkt_point, make_backend
+from zmpbench.qp import QpBackend, check_solver, import_backend, kkt_point, make_backend
+from zmpbench.qp_check import active_rows
 from zmpbench.reference import SupportWindow
 
 #: OSQP settings of the direct back end beyond the tolerances: for this well-conditioned
@@ -198,12 +199,23 @@ class LinearMpc(PredictionGrid, OnlineGenerator):
         A, self._lower, self._upper, self._n_poly = rows.A, rows.lower, rows.upper, rows.n_poly
         self._coo_rows, self._coo_cols = rows.coo_rows, rows.coo_cols
         self._csc_order, self._A_values = rows.csc_order, rows.values
-        self.backend: QpBackend = make_backend(
-            self.solver, P, A, self.eps, self.max_iter, OSQP_SETTINGS
-        )
+        self._backend: QpBackend | None = None  # built at its first solve (:attr:`backend`)
+        self._qp_matrices = (P, A)
         self._p = np.zeros(self.mats.gradient_map.shape[1])
         self._A_dense = A.toarray()
         self.spectral_radius = closed_loop_spectral_radius(self, model)
+
+    def import_dependencies(self) -> None:
+        import_backend(self.solver)
+
+    @property
+    def backend(self) -> QpBackend:
+        """The QP back end, built at the first tick that calls it (never, on a walk that
+        the shortcut and the active-set search settle); a tick sends it A's values."""
+        if self._backend is None:
+            P, A = self._qp_matrices
+            self._backend = make_backend(self.solver, P, A, self.eps, self.max_iter, OSQP_SETTINGS)
+        return self._backend
 
     def reset(self, x0: np.ndarray, zmp0: np.ndarray) -> None:
         self.x = np.asarray(x0, dtype=float).copy()
@@ -338,7 +350,7 @@ class LinearMpc(PredictionGrid, OnlineGenerator):
                 return z
         q = self.mats.gradient_map @ p
         if self._A_dense is None:
-            self._A_dense = np.zeros(self.backend.A.shape)
+            self._A_dense = np.zeros(self._qp_matrices[1].shape)
             self._A_dense[self._coo_rows, self._coo_cols] = self._A_values
         A = self._A_dense
         search = self.shortcut and not self._failing
@@ -356,7 +368,7 @@ class LinearMpc(PredictionGrid, OnlineGenerator):
         if result.iterations >= 0:
             self.iterations.append(result.iterations)
         if not result.ok:
-            self._pending_Ax = self._A_dense_values()  # resend with the next solve
+            self._pending_Ax = self._A_values[self._csc_order]  # resend with the next solve
             if search and result.iterate is not None:
                 # an iterate is no answer, but its active set is a guess the checked
                 # search can start from: what it accepts is the exact minimiser
@@ -383,10 +395,6 @@ class LinearMpc(PredictionGrid, OnlineGenerator):
         M = H.shape[0]
         rows = H[:, :, 0] * z[:M, None] + H[:, :, 1] * z[M:, None]
         return bool((rows.ravel() <= upper + KKT_TOL[0]).all())
-
-    def _A_dense_values(self) -> np.ndarray:
-        """The constraint matrix's values in the back end's csc order."""
-        return self._A_values[self._csc_order]
 
     def fallback_jerk(self) -> np.ndarray:
         """The last successful plan's jerk (2,) at the current tick; zero past its end."""
