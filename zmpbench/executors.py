@@ -27,6 +27,7 @@ from typing import Any
 from zmpbench.bench import Job, evaluate, failed_row, reference_and_exact
 from zmpbench.errors import MissingDependency
 from zmpbench.optional import import_optional, install_hint
+from zmpbench.results import params_json
 from zmpbench.shared import shared_folder
 
 #: default per-run time limit [s]; the longest built-in run takes a few seconds
@@ -247,9 +248,10 @@ def prewarm(jobs: list[Job]) -> None:
             reference_and_exact(scenario, model)
         except Exception:  # the job itself will report it as a failed row
             pass
-    for generator, params in {j.generator: j.params for j in jobs}.items():
+    # every parameter set: a parameter may choose what is imported (mpc's solver)
+    for job in {(j.generator, params_json(j.params)): j for j in jobs}.values():
         try:
-            timed_import(make(generator, **params))
+            timed_import(make(job.generator, **job.params))
         except Exception:  # the job reports it (skipped or failed)
             pass
     for robot, physics in dict.fromkeys((j.robot, j.physics is not None) for j in jobs):

@@ -356,6 +356,13 @@ def available_solvers() -> list[str]:
     return names
 
 
+def backend_package(solver: str) -> str:
+    """The top-level package back end ``solver`` imports (a core dependency)."""
+    if solver == "osqp":
+        return "osqp"
+    return "casadi" if solver.startswith("casadi-") else "qpsolvers"
+
+
 def import_backend(solver: str) -> None:
     """Import the packages of back end ``solver`` (its one-time import is no set-up);
     MissingDependency where it is not installed here, as :func:`make_backend` would

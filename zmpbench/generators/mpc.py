@@ -58,8 +58,8 @@ from zmpbench.generators.mpc_prediction import (
 from zmpbench.geometry import MAX_EDGES
 from zmpbench.model import CartTable
 from zmpbench.params import check_choice, check_flag, check_non_negative, check_positive
-from zmpbench.qp import QpBackend, check_solver, import_backend, kkt_point, make_backend
-from zmpbench.qp_check import active_rows
+from zmpbench.qp import QpBackend, backend_package, check_solver, import_backend, make_backend
+from zmpbench.qp_check import active_rows, kkt_point
 from zmpbench.reference import SupportWindow
 
 #: OSQP settings of the direct back end beyond the tolerances: for this well-conditioned
@@ -170,11 +170,9 @@ class LinearMpc(PredictionGrid, OnlineGenerator):
         self.receives = frozenset({"support", "state"} if constraints else {"state"})
         self.terminal = terminal
         self.margin_m = margin_m
-        self.solver = solver
-        self.eps = eps
-        self.max_iter = int(max_iter)
-        self.shortcut = shortcut
-        self.check_tol_m = check_tol_m
+        self.solver, self.requires = solver, (backend_package(solver),)  # its import: apart
+        self.eps, self.max_iter = eps, int(max_iter)
+        self.shortcut, self.check_tol_m = shortcut, check_tol_m
 
     def setup(self, model: CartTable) -> None:
         super().setup(model)
