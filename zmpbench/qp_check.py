@@ -67,13 +67,17 @@ def kkt_point(
     for r, u in zip(active, at_upper, strict=True):
         held.setdefault(int(r), bool(u))
     changes = 0
+    columns: dict[int, np.ndarray] = {}  # row -> P^-1 a_row, computed once per call
     while True:
         rows = np.fromiter(held, int, len(held))
         ups = np.fromiter(held.values(), bool, len(held))
         if len(rows):
             Aa = A[rows]
             bound = np.where(ups, upper[rows], lo[rows])
-            M_inv = P_inv @ Aa.T
+            for row in held:
+                if row not in columns:
+                    columns[row] = P_inv @ A[row]
+            M_inv = np.column_stack([columns[row] for row in held])  # P^-1 A_a^T
             S = Aa @ M_inv
             rhs = Aa @ x_free - bound
             try:
