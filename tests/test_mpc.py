@@ -236,13 +236,18 @@ def test_infeasible_ticks_fall_back_and_are_counted(model):
 
 
 @pytest.mark.skipif("quadprog" not in available_solvers(), reason="needs quadprog (solvers)")
-def test_a_solver_that_did_not_converge_still_gives_the_exact_answer(model):
+def test_a_solver_that_did_not_converge_still_gives_the_exact_answer(model, monkeypatch):
     """Heavy jerk weight, reference outside the feet: many rows bind. OSQP stopped after
     10 iterations never converges, yet the rows its iterate holds seed the checked
     active-set search, whose accepted points satisfy the optimality conditions: the walk
-    equals the one quadprog (an active-set solver that converges) drives."""
+    equals the one quadprog (an active-set solver that converges) drives. (The search is
+    given 40 changes, fewer than some ticks here need before any solve, so that OSQP is
+    called.)"""
     from zmpbench.api import build_reference
+    from zmpbench.generators import mpc as mpc_module
     from zmpbench.scenarios import straight_steps
+
+    monkeypatch.setattr(mpc_module, "ACTIVE_SET_CHANGES", 40)
 
     ref = build_reference(straight_steps(4), name="four-steps")
     ref = replace(ref, zmp=ref.zmp * [1.0, 1.8], x0=None)  # the sway 3 cm out of the feet
@@ -260,11 +265,15 @@ def test_a_solver_that_did_not_converge_still_gives_the_exact_answer(model):
 
 def test_the_back_end_is_built_at_its_first_solve_and_the_walk_is_the_same(model, monkeypatch):
     """A back end built at the first tick that calls it drives the walk an eagerly built
-    one does (OSQP stopped at 10 iterations: many solves, A's values changing); on a
-    nominal walk, which the shortcut and the active-set search settle, it is never built."""
+    one does (OSQP stopped at 10 iterations: many solves, A's values changing; the search
+    given 40 changes so that it is called); on a nominal walk, which the shortcut and the
+    active-set search settle, it is never built."""
     from zmpbench.api import build_reference
+    from zmpbench.generators import mpc as mpc_module
     from zmpbench.generators.mpc import LinearMpc
     from zmpbench.scenarios import straight_steps
+
+    monkeypatch.setattr(mpc_module, "ACTIVE_SET_CHANGES", 40)
 
     ref = build_reference(straight_steps(4), name="four-steps")
     ref = replace(ref, zmp=ref.zmp * [1.0, 1.8], x0=None)
@@ -278,7 +287,7 @@ def test_the_back_end_is_built_at_its_first_solve_and_the_walk_is_the_same(model
     assert eager_gen._backend is not None and sum(lazy.extras["solver_status"].values()) > 0
     assert lazy.extras["solver_status"] == eager.extras["solver_status"]
     assert np.abs(lazy.com - eager.com).max() <= 1e-12 * np.abs(eager.com).max()
-    monkeypatch.undo()
+    monkeypatch.setattr(LinearMpc, "setup", setup)
     nominal = make("mpc")
     traj = run(nominal, get_scenario("straight:ramped"), model)
     assert traj.ok and not traj.extras["solver_status"] and nominal._backend is None

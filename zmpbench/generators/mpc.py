@@ -72,9 +72,9 @@ OSQP_SETTINGS = {"rho": 0.03, "check_termination": 2}
 KKT_TOL = (1e-9, 1e-9)
 #: rows that may enter or leave an active set in the checked search from the previous
 #: tick's set (before any solve) or a non-converged iterate, each change one small dense
-#: solve (~20-60 us at 64 steps); 2 left heavy jerk weights with hundreds of failed ticks
-#: (docs/methods.md#kkt-check)
-ACTIVE_SET_CHANGES = 40
+#: solve (~20-60 us at 64 steps); 2 left heavy jerk weights with hundreds of failed ticks,
+#: 40 called OSQP (20 ms a call) on 3 % of them (docs/methods.md#kkt-check)
+ACTIVE_SET_CHANGES = 120
 #: [m] a CoM this far from the window's first reference sample has diverged: its ticks
 #: fail without a solve (every back end fails there, slowly; docs/methods.md#kkt-check)
 DIVERGED_M = 10.0
