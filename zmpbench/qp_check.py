@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 
 @dataclass
@@ -77,12 +78,11 @@ def kkt_point(
             for row in held:
                 if row not in columns:
                     columns[row] = P_inv @ A[row]
-            M_inv = np.column_stack([columns[row] for row in held])  # P^-1 A_a^T
+            M_inv = np.array([columns[row] for row in held]).T  # P^-1 A_a^T
             S = Aa @ M_inv
             rhs = Aa @ x_free - bound
-            try:
-                y = np.linalg.solve(S, rhs)
-            except np.linalg.LinAlgError:  # dependent held rows
+            _, y, info = dposv(S, rhs)  # S = A_a P^-1 A_a^T: positive definite, or
+            if info != 0:  # semi-definite for dependent held rows
                 y = np.linalg.lstsq(S, rhs, rcond=None)[0]
             x = x_free - M_inv @ y
             if np.abs(Aa @ x - bound).max(initial=0.0) > feas_tol:
@@ -100,7 +100,7 @@ def kkt_point(
             changes += 1
             continue
         sign = np.where(ups, -y, y)  # > 0: the multiplier has the wrong sign
-        sign[np.isin(rows, eq_rows)] = -np.inf
+        sign[equality[rows]] = -np.inf
         if len(rows) and sign.max() > dual_tol:
             if changes >= max_changes:
                 return None
