@@ -14,8 +14,9 @@ from zmpbench.disturbances import Disturbances, parse_disturbances
 from zmpbench.errors import ExperimentError, UsageError
 from zmpbench.experiments import find_experiments_dir, load_experiment
 from zmpbench.loop import bisect_largest, run_loop, survived
+from zmpbench.looprecord import DcmLaw
 from zmpbench.model import CartTable
-from zmpbench.plant import DcmLaw, Lipm, close_loop
+from zmpbench.plant import Lipm, close_loop
 from zmpbench.push import (
     DIRECTIONS,
     FeedbackKicks,

@@ -18,8 +18,8 @@ exactly with the applied ZMP held over the tick. Two modes:
 
 Failures are isolated as in the runner (:func:`zmpbench.runner.isolated`): nothing a
 generator does makes :func:`run_loop` raise. Per-tick times count the generator's call
-only (``step_s``); the plant's and the stabilizer's cost per tick is kept apart
-(``loop_s``).
+only (``step_s``); the loop's own cost per tick (plant, projection, stabilizer, the measured
+state and the checks of the answer) is kept apart (``loop_s``).
 """
 
 from __future__ import annotations
@@ -34,18 +34,12 @@ from zmpbench.disturbances import Disturbances, noise_seed, parse_disturbances
 from zmpbench.errors import GeneratorFailure
 from zmpbench.generators.base import Generator, OnlineGenerator, has_feedback
 from zmpbench.loopmodes import DEFAULT_K_XI, LOOP_MODES, check_loop
+from zmpbench.looprecord import DcmLaw, LoopRecord, LoopState
 from zmpbench.model import CartTable
-from zmpbench.plant import (
-    DcmLaw,
-    Lipm,
-    LoopRecord,
-    LoopState,
-    close_loop,
-    kick_tick,
-)
+from zmpbench.plant import Lipm, close_loop, kick_tick
 from zmpbench.projection import projector_for
 from zmpbench.reference import Reference
-from zmpbench.runner import OnlineTicks, RunState, check_tick, isolated, model_for, run
+from zmpbench.runner import OnlineTicks, RunState, isolated, model_for, run
 from zmpbench.trajectory import Trajectory
 from zmpbench.viability import SURVIVE_POSITION_M, SURVIVE_VELOCITY_M_S
 
@@ -66,7 +60,7 @@ class ClosedLoopTrajectory(Trajectory):
     open-loop run's states; feedback: each tick's returned plan); zmp_cmd, zmp_applied :
     (n, 2) the commanded and the applied (projected) ZMP [m], NaN from a fall on;
     saturated : (n,) whether the command was projected; fall_index : the tick of the fall
-    or None; loop_s : (n,) time of the plant and stabilizer per tick [s];
+    or None; loop_s : (m,) the loop's own time per tick integrated [s];
     undisturbed_com : (n, 2) the CoM of the same loop without disturbances, or None (an
     undisturbed run).
     """
@@ -173,12 +167,13 @@ def stabilize(
 
 
 def _series(record: LoopRecord, n: int, plan: np.ndarray | None = None) -> dict:
-    """A loop record as the arrays of a :class:`ClosedLoopTrajectory` (NaN from a fall)."""
-    m = len(record.rows)
-    rows = np.full((n, 11), np.nan)
-    if m:
-        rows[:m] = np.array(record.rows, dtype=float)
-    com = np.stack([rows[:, 0:2], rows[:, 2:4], rows[:, 4:6]], axis=1)
+    """A loop record as the arrays of a :class:`ClosedLoopTrajectory` (NaN from a fall):
+    c'' = w_p^2 (c - p_applied) over each tick."""
+    m = record.ticks
+    rows = np.full((n, 9), np.nan)
+    rows[:m] = record.rows
+    c, p = rows[:, 0:2], rows[:, 6:8]
+    com = np.stack([c, rows[:, 2:4], (c - p) * record.omega2], axis=1)
     if plan is None:
         plan = np.full((n, 3, 2), np.nan)
         if m:
@@ -186,9 +181,9 @@ def _series(record: LoopRecord, n: int, plan: np.ndarray | None = None) -> dict:
     return {
         "com": com,
         "plan_com": plan,
-        "zmp_cmd": rows[:, 6:8],
-        "zmp_applied": rows[:, 8:10],
-        "saturated": rows[:, 10] == 1.0,
+        "zmp_cmd": rows[:, 4:6],
+        "zmp_applied": p,
+        "saturated": rows[:, 8] == 1.0,
         "fall_index": record.fall_index,
         "loop_s": np.array(record.loop_ns, dtype=float) * 1e-9,
     }
@@ -214,19 +209,14 @@ def _feedback(
         step, window_at, inputs_at = generator.step, ticks.window, ticks.inputs
         generator.reset(reference.x0.copy(), reference.zmp[0].copy())
 
-        def controller(k: int, measured: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        def controller(k: int, measured: np.ndarray) -> tuple[object, object]:
             window = window_at(k)
             inputs = inputs_at(k)
             inputs["state"] = measured
             t = clock()
             plan, zmp = step(window, **inputs)
             step_ns[k] = clock() - t
-            check_tick(k, plan)
-            if zmp is None:
-                raise GeneratorFailure(
-                    f"tick {k}: in feedback mode step() must return the ZMP command, got None"
-                )
-            return np.asarray(zmp, dtype=float), np.asarray(plan, dtype=float)
+            return zmp, plan  # checked by the loop
 
         plant = Lipm.of(model, disturbances.height_m)
         projector = projector_for(reference, generator)  # a generator's own feet, if any
@@ -235,7 +225,7 @@ def _feedback(
         )
         series = _series(record, reference.n)
         state.com = series.pop("com")
-        state.step_s = step_ns[: len(record.rows)] * 1e-9
+        state.step_s = step_ns[: record.ticks] * 1e-9
         state.claimed = series["zmp_cmd"]
         state.fields = {"loop": "feedback", **series, "disturbances": disturbances}
 

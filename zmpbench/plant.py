@@ -16,8 +16,9 @@ projection and the integration. See ``docs/methods.md#the-plant``.
 
 from __future__ import annotations
 
-import functools
+import itertools
 import math
+import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -26,10 +27,11 @@ import numpy as np
 
 from zmpbench.disturbances import Disturbances
 from zmpbench.errors import GeneratorFailure
+from zmpbench.looprecord import FALL_M, DcmLaw, Guide, LoopRecord, LoopState
 from zmpbench.model import CartTable
-from zmpbench.projection import nearest_on_boundary, projector_of
+from zmpbench.projection import SupportProjector, halfplane_projection, projector_of
 from zmpbench.reference import Reference
-from zmpbench.viability import Viability
+from zmpbench.runner import check_tick
 
 
 @dataclass(frozen=True)
@@ -85,84 +87,19 @@ class Lipm:
 
 
 # -- the plant in the loop ---------------------------------------------------------------
-#: stabilizer mode: ticks timed together (a power of 2), each getting their mean time
+#: ticks timed together (a power of 2), each getting their mean time
 TIMED_CHUNK = 64
 
-#: a fall: the plant's CoM further than this [m] from the pattern's (2-D norm)
-FALL_M = 1.0
+#: a controller: (tick k, measured state (3, 2)) -> (ZMP command (2,), plan state (3, 2)),
+#: as the generator returned them (the loop converts and checks them)
+Controller = Callable[[int, np.ndarray], tuple[object, object]]
 
-#: a controller: (tick k, measured state (3, 2)) -> (ZMP command (2,), plan state (3, 2))
-Controller = Callable[[int, np.ndarray], tuple[np.ndarray, np.ndarray]]
-
-
-@dataclass(frozen=True)
-class DcmLaw:
-    """The DCM stabilizer's law over a pattern, applied in scalars on the per-tick path:
-    p_cmd(k) = p_plan(k) + gain (xi - xi_plan(k)), xi = c + c'/w (docs/methods.md#closed-loop).
-
-    plan : (n, 3, 2) the pattern; w : the design model's w [1/s]; gain = 1 + k_xi / w.
-    """
-
-    plan: np.ndarray
-    w: float
-    w2: float
-    gain: float
-
-    def arrays(self) -> tuple[list, list, list]:
-        """(c_plan, p_plan, xi_plan), each n rows of (x, y) as Python floats (computed once
-        per law: a bisection runs many loops on one)."""
-        return self._lists
-
-    @functools.cached_property
-    def _lists(self) -> tuple[list, list, list]:
-        c, v, a = self.plan[:, 0], self.plan[:, 1], self.plan[:, 2]
-        return c.tolist(), (c - a / self.w2).tolist(), (c + v / self.w).tolist()
-
-
-@dataclass
-class LoopRecord:
-    """What the loop recorded, one row per tick integrated: rows (m, 11) [c (2), c' (2),
-    c'' (2), p_cmd (2), p_applied (2), saturated], plans (feedback: each tick's plan
-    state (3, 2)), loop_ns (time of the plant per tick [ns]); fall_index or None."""
-
-    rows: list
-    plans: list
-    loop_ns: list
-    fall_index: int | None = None
-    #: with a ``guide`` (:func:`close_loop`): the tick the loop was back on it, or None
-    recovered_index: int | None = None
-
-    def copy(self) -> LoopRecord:
-        return LoopRecord(list(self.rows), list(self.plans), list(self.loop_ns), self.fall_index)
-
-
-@dataclass(frozen=True)
-class Guide:
-    """The undisturbed loop a disturbed one is stopped against: ``states`` per tick
-    (c_x, c_y, c'_x, c'_y) [m, m/s] of the undisturbed run (as many as it integrated);
-    stray_m [m]: a CoM this far from it is a fall; recovered [m and m/s]: CoM and velocity
-    this close are back on it (docs/methods.md#push-recovery)."""
-
-    states: list
-    stray_m: float = 1.0
-    recovered: float = 1e-3
-    #: half-planes per tick that the plant's DCM c + c'/w_p must satisfy for the run to be
-    #: able to survive (:class:`Viability`), or None: from the kick's tick on, a DCM
-    #: outside one stops the loop as a fall
-    viable: Viability | None = None
-
-
-@dataclass
-class LoopState:
-    """The loop at the start of tick ``k``, before that tick's kick: the plant's (c, c')
-    per axis, the ZMP applied over the previous tick, the true states so far (what a delay
-    reads) and the record so far: a loop resumed from it continues exactly."""
-
-    k: int
-    state: tuple[float, float, float, float]
-    p_prev: tuple[float, float]
-    history: list
-    record: LoopRecord
+#: one tick's row of a :class:`LoopRecord`: c, c', p_cmd, p_applied (x, y each), saturated
+ROW = struct.Struct("9d")
+#: the measured state (3, 2) [c, c', c''] handed to a generator, row-major
+STATE = struct.Struct("6d")
+#: the arrays a feedback tick's answer is used as without conversion
+ndarray, F8 = np.ndarray, np.dtype(np.float64)
 
 
 def close_loop(
@@ -183,7 +120,8 @@ def close_loop(
 
     control : a :data:`Controller` (feedback mode: the generator) or a :class:`DcmLaw`
     (stabilizer mode, computed here in scalars). Returns the record and the loop state
-    where it stopped. Raises GeneratorFailure for a command that is not a finite (2,).
+    where it stopped. Raises GeneratorFailure for a plan that is not a (3, 2) state or a
+    command that is not a finite (2,).
     guide : the undisturbed loop to stop against (a push bisection's trials,
     :class:`Guide`): after the kick's tick the loop stops as a fall where the plant's CoM
     strays beyond ``guide.stray_m`` from it, and as recovered (``recovered_index``) where
@@ -191,6 +129,11 @@ def close_loop(
     on, also as a fall where the plant's DCM leaves ``guide.viable`` (it can no longer
     survive, whatever the commands). projector : where the applied ZMP is held
     (:func:`zmpbench.projection.projector_for`; default the reference's polygons).
+
+    The loop's own time per tick (``record.loop_ns``) is timed over chunks of
+    :data:`TIMED_CHUNK` ticks, each tick getting its chunk's mean, less the controller's
+    calls in feedback mode (docs/methods.md#closed-loop). Stabilizer mode without noise
+    or delay runs its ticks on the shorter path of :func:`_track`, the same arithmetic.
     """
     n = reference.n
     ch, sh, wp = plant.transition()
@@ -203,13 +146,9 @@ def close_loop(
         draws = np.random.default_rng(seed).standard_normal((n, 4))
         noise = (draws * np.repeat([disturbances.noise_m, disturbances.noise_m_s], 2)).tolist()
     law = control if isinstance(control, DcmLaw) else None
-    if law is not None:
-        c_plan, p_plan, xi_plan = law.arrays()
-        w, gain = law.w, law.gain
     projector = projector or projector_of(reference)
-    planes, segments = projector.planes, projector.segments
     if start is None:
-        record = LoopRecord([], [], [])
+        record = LoopRecord(np.empty((n, 9)), wp2)
         cx, cy = float(x0[0, 0]), float(x0[0, 1])
         vx, vy = float(x0[1, 0]), float(x0[1, 1])
         pxp, pyp = cx - float(x0[2, 0]) / wp2, cy - float(x0[2, 1]) / wp2  # x0's c''
@@ -221,29 +160,40 @@ def close_loop(
         history, k0 = list(start.history), start.k
         if delay and len(history) < k0:
             raise ValueError("a delayed loop resumes only from a state saved with a delay")
-    rows, loop_ns = record.rows, record.loop_ns
-    clock = time.perf_counter_ns
     last = n if stop_at is None else stop_at
     guided_from = n if guide is None else (kick_at or 0) + 1
     viable = None if guide is None else guide.viable
     viable_from = n if viable is None else kick_at or 0
+    if law is not None and not delay and noise is None and isinstance(projector, SupportProjector):
+        plain_to = max(k0, min(last, guided_from, viable_from))  # no guide nor bounds yet
+        (cx, cy, vx, vy, pxp, pyp), k0 = _track(
+            record, k0, plain_to, (cx, cy, vx, vy, pxp, pyp), law, projector,
+            (ch, shw, wsh), kick_at, (kx, ky),
+        )  # fmt: skip
     if viable is not None:
         normals, viable = viable.normals, viable.bounds
-    # stabilizer mode is timed over chunks of TIMED_CHUNK ticks (a clock per tick would
-    # cost a tenth of what it measures; the median over chunks keeps a chunk in which the
-    # process was preempted out); feedback mode per tick, less the generator's call
+    if guide is not None:
+        stray2, back2 = guide.stray_m * guide.stray_m, guide.recovered * guide.recovered
+    if law is not None:
+        plan_ticks, c_plan = law.ticks, law.c_plan
+        w, gain = law.w, law.gain
+    else:
+        measured_all, put_state = np.empty((n, 3, 2)), STATE.pack_into
+        array, f8 = ndarray, F8
+    boxes, edges = projector.boxes, projector.edges
+    table, put, fall2 = record.table, ROW.pack_into, FALL_M * FALL_M
+    clock = time.perf_counter_ns
+    chunk, spent = TIMED_CHUNK - 1, 0  # spent: the controller's calls in the chunk [ns]
+    end = last if record.fall_index is None else k0  # k0: the fall's tick
     t_start = clock()
-    chunk = TIMED_CHUNK - 1
     k = k0
-    for k in range(k0, last):
-        if law is None:
-            t0 = clock()
+    for k in range(k0, end):
         if k == kick_at:
             vx += kx
             vy += ky
         if delay:  # the true states so far, what a delayed measurement reads
             history.append((cx, cy, vx, vy, wp2 * (cx - pxp), wp2 * (cy - pyp)))
-        if k >= viable_from:
+        if k >= viable_from:  # (push trials only, as the guide)
             xx, xy = cx + vx / wp, cy + vy / wp
             for (nx, ny), h in zip(normals, viable[k], strict=True):
                 if nx * xx + ny * xy > h:
@@ -256,10 +206,10 @@ def close_loop(
         if k >= guided_from:
             gx, gy, gvx, gvy = guide.states[k]
             d2 = (cx - gx) ** 2 + (cy - gy) ** 2
-            if d2 > guide.stray_m * guide.stray_m:
+            if d2 > stray2:
                 record.fall_index = k
                 break
-            if d2 < guide.recovered**2 and (vx - gvx) ** 2 + (vy - gvy) ** 2 < guide.recovered**2:
+            if d2 < back2 and (vx - gvx) ** 2 + (vy - gvy) ** 2 < back2:
                 record.recovered_index = k
                 break
         if delay:
@@ -270,51 +220,138 @@ def close_loop(
             nx, ny, nvx, nvy = noise[k]
             mx, my, mvx, mvy = mx + nx, my + ny, mvx + nvx, mvy + nvy
         if law is not None:
-            qx, qy = p_plan[k]
-            xx, xy = xi_plan[k]
+            qx, qy, xx, xy, fx_lo, fx_hi, fy_lo, fy_hi = plan_ticks[k]
             zx, zy = qx + gain * (mx + mvx / w - xx), qy + gain * (my + mvy / w - xy)
-            ox, oy = c_plan[k]
+            if not (fx_lo < cx < fx_hi and fy_lo < cy < fy_hi):
+                ox, oy = c_plan[k]
+                if (cx - ox) * (cx - ox) + (cy - oy) * (cy - oy) > fall2:
+                    record.fall_index = k
+                    break
         else:
             if not delay:
                 max_, may = wp2 * (cx - pxp), wp2 * (cy - pyp)
+            put_state(measured_all, 48 * k, mx, my, mvx, mvy, max_, may)
+            measured = measured_all[k]
             t1 = clock()
-            measured = np.array([[mx, my], [mvx, mvy], [max_, may]])
             command, plan = control(k, measured)
             t2 = clock()
-            if command.shape != (2,):
-                raise GeneratorFailure(f"tick {k}: the ZMP command has shape {command.shape}")
+            spent += t2 - t1
+            if not (
+                type(plan) is array and plan.dtype is f8 and plan.shape == (3, 2)
+                and type(command) is array and command.dtype is f8 and command.shape == (2,)
+            ):  # fmt: skip
+                command, plan = _checked(k, command, plan)
             zx, zy = command.tolist()
-            if not (math.isfinite(zx) and math.isfinite(zy)):
+            if not (zx - zx == 0.0 and zy - zy == 0.0):  # inf or NaN
                 raise GeneratorFailure(f"tick {k}: the ZMP command {command!r} is not finite")
-            ox, oy = plan[0].tolist()
-            record.plans.append(plan)
-        if (cx - ox) * (cx - ox) + (cy - oy) * (cy - oy) > FALL_M * FALL_M:
-            record.fall_index = k
-            if law is None:
-                record.plans.pop()
-            break
-        px, py, moved = zx, zy, False  # the projection: the command, if inside
-        for nx, ny, h in planes[k]:
-            if nx * zx + ny * zy > h:
-                px, py = nearest_on_boundary(segments[k], zx, zy)
-                moved = True
+            ox, oy = plan.item(0), plan.item(1)
+            if (cx - ox) * (cx - ox) + (cy - oy) * (cy - oy) > fall2:
+                record.fall_index = k
                 break
+            record.plans.append(plan)
+        x_lo, x_hi, y_lo, y_hi = boxes[k]  # the projection: the command, if inside
+        if x_lo <= zx <= x_hi and y_lo <= zy <= y_hi:
+            px, py, moved = zx, zy, False
+        else:
+            px, py, moved = halfplane_projection(edges[k], zx, zy)
+        put(table, 72 * k, cx, cy, vx, vy, zx, zy, px, py, moved)
         dx, dy = cx - px, cy - py
-        rows.append((cx, cy, vx, vy, wp2 * dx, wp2 * dy, zx, zy, px, py, moved))
         cx, vx = px + dx * ch + vx * shw, dx * wsh + vx * ch
         cy, vy = py + dy * ch + vy * shw, dy * wsh + vy * ch
         pxp, pyp = px, py
-        if law is None:
-            loop_ns.append(clock() - t0 - (t2 - t1))
-        elif k & chunk == chunk:  # each tick of the chunk gets its mean
-            t0 = clock()
-            ticks = len(rows) - len(loop_ns)
-            loop_ns.extend([(t0 - t_start) / ticks] * ticks)
-            t_start = t0
-    if law is not None and len(rows) > len(loop_ns):  # the ticks after the last chunk
-        ticks = len(rows) - len(loop_ns)
-        loop_ns.extend([(clock() - t_start) / ticks] * ticks)
+        if k & chunk == chunk:  # each tick of the chunk gets its mean
+            t1 = clock()
+            record.ticks = k + 1
+            record.timed(k + 1, t1 - t_start - spent)
+            t_start, spent = t1, 0
+    else:
+        k = max(k0, end)  # every tick integrated (none: k0 >= end)
+    record.ticks = k
+    record.timed(k, clock() - t_start - spent)
     return record, LoopState(last, (cx, cy, vx, vy), (pxp, pyp), history, record)
+
+
+def _track(
+    record: LoopRecord,
+    k_from: int,
+    k_to: int,
+    state: tuple,
+    law: DcmLaw,
+    projector: SupportProjector,
+    terms: tuple[float, float, float],
+    kick_at: int | None,
+    kick: tuple[float, float],
+) -> tuple[tuple, int]:
+    """Ticks ``k_from`` to ``k_to`` - 1 of stabilizer mode without noise, delay, guide or
+    viability bounds: :func:`close_loop`'s arithmetic with nothing else per tick (the kick
+    between two runs of ticks), timed per chunk. state : (c_x, c_y, c'_x, c'_y, p_x, p_y)
+    with p the previous tick's applied ZMP; terms : (cosh(wT), sinh(wT) / w, w sinh(wT)).
+    Returns the state and the tick it stopped at (``k_to``, or the fall's)."""
+    cx, cy, vx, vy, px, py = state
+    ch, shw, wsh = terms
+    w, gain, ticks, c_plan = law.w, law.gain, law.ticks, law.c_plan
+    boxes, edges = projector.boxes, projector.edges
+    table, put, fall2 = record.table, ROW.pack_into, FALL_M * FALL_M
+    cuts = {k_from, k_to, *range(k_from - k_from % TIMED_CHUNK + TIMED_CHUNK, k_to, TIMED_CHUNK)}
+    if kick_at is not None and k_from < kick_at < k_to:
+        cuts.add(kick_at)
+    cuts = sorted(cuts)
+    clock = time.perf_counter_ns
+    t_start = clock()
+    k = k_from
+    for a, b in itertools.pairwise(cuts):
+        if a == kick_at:
+            vx += kick[0]
+            vy += kick[1]
+        for k, (qx, qy, xx, xy, fx_lo, fx_hi, fy_lo, fy_hi), (x_lo, x_hi, y_lo, y_hi) in zip(
+            range(a, b), ticks[a:b], boxes[a:b], strict=True
+        ):
+            zx, zy = qx + gain * (cx + vx / w - xx), qy + gain * (cy + vy / w - xy)
+            if not (fx_lo < cx < fx_hi and fy_lo < cy < fy_hi):
+                ox, oy = c_plan[k]
+                if (cx - ox) * (cx - ox) + (cy - oy) * (cy - oy) > fall2:
+                    record.fall_index = k
+                    break
+            if x_lo <= zx <= x_hi and y_lo <= zy <= y_hi:
+                px, py, moved = zx, zy, False
+            else:
+                px, py, moved = halfplane_projection(edges[k], zx, zy)
+            put(table, 72 * k, cx, cy, vx, vy, zx, zy, px, py, moved)
+            dx, dy = cx - px, cy - py
+            cx, vx = px + dx * ch + vx * shw, dx * wsh + vx * ch
+            cy, vy = py + dy * ch + vy * shw, dy * wsh + vy * ch
+        else:
+            k = b
+            if b % TIMED_CHUNK == 0:
+                t = clock()
+                record.timed(b, t - t_start)
+                t_start = t
+            continue
+        break
+    record.ticks = k
+    record.timed(k, clock() - t_start)
+    return (cx, cy, vx, vy, px, py), k
+
+
+def _checked(k: int, command: object, plan: object) -> tuple[np.ndarray, np.ndarray]:
+    """A feedback tick's answer that is not already a float command (2,) and plan (3, 2)
+    (:func:`close_loop` tests that first): both as float arrays, or GeneratorFailure naming
+    what is wrong."""
+    try:
+        plan = np.asarray(plan, dtype=float)
+    except (TypeError, ValueError):
+        check_tick(k, plan)
+        raise
+    if plan.shape != (3, 2):
+        check_tick(k, plan)
+    if command is None:
+        raise GeneratorFailure(
+            f"tick {k}: in feedback mode step() must return the ZMP command, got None"
+        )
+    command = np.asarray(command, dtype=float)
+    if command.shape != (2,):
+        raise GeneratorFailure(f"tick {k}: the ZMP command has shape {command.shape}")
+    return command, plan
 
 
 def kick_tick(reference: Reference, disturbances: Disturbances) -> int | None:

@@ -31,19 +31,12 @@ from zmpbench.loop import (
     UNSUPPORTED,
     bisect_largest,
 )
+from zmpbench.looprecord import FALL_M, DcmLaw, Guide, LoopState
 from zmpbench.plans import FootstepPlan
-from zmpbench.plant import (
-    FALL_M,
-    DcmLaw,
-    Guide,
-    Lipm,
-    LoopState,
-    close_loop,
-    kick_tick,
-)
+from zmpbench.plant import Lipm, close_loop, kick_tick
 from zmpbench.projection import projector_for
 from zmpbench.reference import Reference
-from zmpbench.runner import OnlineTicks, check_tick, run
+from zmpbench.runner import OnlineTicks, run
 from zmpbench.shared import shared
 from zmpbench.viability import ends_standing, viability_bounds
 
@@ -236,7 +229,7 @@ class Kicks:
         # the bounds hold for the planned feet only: a generator that places its own
         # footsteps may survive beyond them, so its trials are not stopped by them
         viable = viability_bounds(reference, self.plant) if self._feet_fixed(controller) else None
-        self.guide = Guide([r[:4] for r in record.rows], FALL_M, RECOVERED_M, viable)
+        self.guide = Guide(record.rows[:, :4].tolist(), FALL_M, RECOVERED_M, viable)
 
     def survives(self, speed_m_s: float) -> bool:
         """Whether the loop kicked with ``speed_m_s`` along the direction survives."""
@@ -318,14 +311,11 @@ class FeedbackKicks(Kicks):
         generator, ticks = controller
         step, window_at, inputs_at = generator.step, ticks.window, ticks.inputs
 
-        def command(k: int, measured: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        def command(k: int, measured: np.ndarray) -> tuple[object, object]:
             inputs = inputs_at(k)
             inputs["state"] = measured
             plan, zmp = step(window_at(k), **inputs)
-            check_tick(k, plan)
-            if zmp is None:
-                raise GeneratorFailure(f"tick {k}: in feedback mode step() must return the ZMP")
-            return np.asarray(zmp, dtype=float), np.asarray(plan, dtype=float)
+            return zmp, plan  # checked by the loop
 
         x0 = self.reference.x0
         projector = projector_for(self.reference, generator)  # a generator's own feet

@@ -21,11 +21,12 @@ SURVIVE_POSITION_M = 0.05
 SURVIVE_VELOCITY_M_S = 0.05
 
 
-def ends_standing(rows: list, reference: Reference) -> bool:
-    """:func:`zmpbench.loop.survived` on a loop record that did not fall: its last state."""
-    cx, cy, vx, vy = rows[-1][:4]
+def ends_standing(rows: np.ndarray, reference: Reference) -> bool:
+    """:func:`zmpbench.loop.survived` on a loop record's rows (m, 9) that did not fall: its
+    last state."""
+    cx, cy, vx, vy = rows[-1][:4].tolist()
     px, py = reference.zmp[-1]
-    return (
+    return bool(
         abs(cx - px) <= SURVIVE_POSITION_M
         and abs(cy - py) <= SURVIVE_POSITION_M
         and abs(vx) <= SURVIVE_VELOCITY_M_S
