@@ -105,6 +105,31 @@ def test_a_resumed_loop_is_the_whole_loop(ramped, model, exact_pattern):
     assert np.allclose(resumed.com, whole.com, rtol=0, atol=1e-12, equal_nan=True)
 
 
+def test_the_plain_stabilizer_path_is_the_general_one(ramped, model, exact_pattern):
+    """Stabilizer mode without noise or delay runs on a shorter path of its own; a guide
+    that never stops the loop sends every tick after the kick's through the general path
+    instead: the same rows, to rounding."""
+    from zmpbench.looprecord import DcmLaw, Guide
+    from zmpbench.plant import Lipm, close_loop
+
+    law = DcmLaw(exact_pattern.com, model.omega, model.omega2, 1.0 + 3.0 / model.omega)
+    plant, kick = Lipm.of(model), parse_disturbances(["kick@6.1:0.3,0"])
+    plain, _ = close_loop(ramped, plant, exact_pattern.com[0], law, kick, 0)
+    never = Guide(plain.rows[:, :4].tolist(), stray_m=1e9, recovered=0.0)
+    guided, _ = close_loop(ramped, plant, exact_pattern.com[0], law, kick, 0, guide=never)
+    assert plain.ticks == guided.ticks == ramped.n and plain.rows[:, 8].any()  # saturated
+    scale = 1.0 + np.abs(plain.rows).max()
+    assert np.abs(plain.rows - guided.rows).max() <= 1e-12 * scale
+
+
+@pytest.mark.parametrize("loop", ["stabilizer", "feedback"])
+def test_the_loop_times_every_tick_it_integrates(ramped, loop):
+    """One loop time per tick integrated, up to a fall, in both modes."""
+    traj = run_loop(make("kajita-preview"), ramped, None, loop, "kick@6.1:1.5,0")
+    assert traj.fall_index is not None and len(traj.loop_s) == traj.ticks == traj.fall_index
+    assert np.all(traj.loop_s > 0) and len(traj.step_s) >= traj.ticks
+
+
 @pytest.mark.parametrize("generator", ["exact", "kajita-preview", "hong-pzcsa"])
 def test_the_survival_boundary_is_monotone(ramped, model, generator):
     pattern = run(make(generator), ramped, model)

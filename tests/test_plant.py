@@ -9,13 +9,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from zmpbench.geometry import convex_hull, distance_outside, foot_polygon
+from zmpbench.geometry import convex_hull, distance_outside, foot_polygon, halfplanes
 from zmpbench.model import CartTable
 from zmpbench.plans import Foot
 from zmpbench.plant import Lipm
 from zmpbench.projection import (
+    INSIDE_TOL_M,
     ChosenSupportProjector,
     SupportProjector,
+    halfplane_projection,
+    inner_box,
     project_onto_polygon,
     projector_for,
 )
@@ -97,6 +100,43 @@ def test_the_projection_is_the_nearest_point_of_the_polygon(polygon, points):
     boundary = (polygon + edges * (np.roll(polygon, -1, axis=0) - polygon)).reshape(-1, 2)
     nearest = np.linalg.norm(points[:, None] - boundary[None], axis=2).min(axis=1)
     assert np.all(moved <= nearest + 1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(polygons, st.lists(st.tuples(st.floats(0, 1), st.floats(0, 1)), min_size=1, max_size=8))
+def test_the_inner_box_is_inside_the_polygon(polygon, fractions):
+    """Every point of the inner box (its corners among them) passes every half-plane as
+    computed in floats, so testing the box first changes no projection; a rectangle's box
+    is nearly the rectangle itself."""
+    v = polygon.shape[0]
+    H, h = halfplanes(polygon)
+    x_lo, x_hi, y_lo, y_hi = inner_box(polygon, H[:v], h[:v])
+    assert x_lo < x_hi and y_lo < y_hi  # a foot always holds a box
+    points = [(x_lo, y_lo), (x_hi, y_lo), (x_hi, y_hi), (x_lo, y_hi)]
+    points += [(x_lo + a * (x_hi - x_lo), y_lo + b * (y_hi - y_lo)) for a, b in fractions]
+    for x, y in points:
+        for (nx, ny), offset in zip(H[:v].tolist(), h[:v].tolist(), strict=True):
+            assert nx * x + ny * y <= offset + INSIDE_TOL_M
+    upright = foot_polygon(Foot(0.3, -0.1), 0.2, 0.1)
+    H, h = halfplanes(upright)
+    box = np.array(inner_box(upright, H[:4], h[:4]))
+    assert np.abs(box - [0.2, 0.4, -0.15, -0.05]).max() <= 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(polygons, st.lists(st.tuples(st.floats(-2, 2), st.floats(-2, 2)), min_size=1, max_size=8))
+def test_the_scalar_projection_searches_the_violated_edges_only(polygon, points):
+    """The nearest boundary point among the edges a point is beyond is the projection."""
+    v = polygon.shape[0]
+    H, h = halfplanes(polygon)
+    e = np.roll(polygon, -1, axis=0) - polygon
+    edges = np.column_stack([H[:v], h[:v] + INSIDE_TOL_M, polygon, e, 1 / (e * e).sum(1)])
+    edges = tuple(map(tuple, edges.tolist()))
+    for x, y in points:
+        px, py, moved = halfplane_projection(edges, x, y)
+        expected = project_onto_polygon(np.array([[x, y]]), polygon)[0]
+        assert np.hypot(px - expected[0], py - expected[1]) <= 1e-12 * (1 + np.hypot(x, y))
+        assert moved == bool(distance_outside(np.array([[x, y]]), polygon)[0] > 1e-12)
 
 
 def test_the_per_tick_projector_agrees_with_the_vectorised_one(ramped, rng):

@@ -221,7 +221,7 @@ def closed_loop_metrics(
     ``dcm_outside_max_m`` (the plant's DCM outside the tick's support polygon),
     ``zmp_realized_*`` (the applied ZMP against the reference, replacing the open-loop
     definition), ``support_violation_max_m`` of the applied ZMP (zero up to rounding),
-    ``plant_us_median`` (the plant's and the stabilizer's time per tick); with an
+    ``plant_us_median`` (the loop's own time per tick, docs/methods.md#closed-loop); with an
     undisturbed run, ``com_deviation_max_m`` (its CoM against this one's) and
     ``recovery_time_s`` (from the kick until the CoM stays within 5 mm of it; NaN without
     a kick or without recovery). Every other metric is the plant's where it did not fall
