@@ -130,10 +130,11 @@ def close_loop(
     survive, whatever the commands). projector : where the applied ZMP is held
     (:func:`zmpbench.projection.projector_for`; default the reference's polygons).
 
-    The loop's own time per tick (``record.loop_ns``) is timed over chunks of
-    :data:`TIMED_CHUNK` ticks, each tick getting its chunk's mean, less the controller's
-    calls in feedback mode (docs/methods.md#closed-loop). Stabilizer mode without noise
-    or delay runs its ticks on the shorter path of :func:`_track`, the same arithmetic.
+    The loop's own time per tick (``record.loop_ns``, docs/methods.md#closed-loop): in
+    stabilizer mode over chunks of :data:`TIMED_CHUNK` ticks, each tick getting its
+    chunk's mean; in feedback mode per tick, from the controller's return to its next call
+    (one clock read each side of the call, no other). Stabilizer mode without noise or
+    delay runs its ticks on the shorter path of :func:`_track`, the same arithmetic.
     """
     n = reference.n
     ch, sh, wp = plant.transition()
@@ -183,9 +184,9 @@ def close_loop(
     boxes, edges = projector.boxes, projector.edges
     table, put, fall2 = record.table, ROW.pack_into, FALL_M * FALL_M
     clock = time.perf_counter_ns
-    chunk, spent = TIMED_CHUNK - 1, 0  # spent: the controller's calls in the chunk [ns]
+    chunk, gaps = TIMED_CHUNK - 1, []  # gaps: feedback, from one call's return to the next
     end = last if record.fall_index is None else k0  # k0: the fall's tick
-    t_start = clock()
+    t_start = mark = clock()
     k = k0
     for k in range(k0, end):
         if k == kick_at:
@@ -220,6 +221,10 @@ def close_loop(
             nx, ny, nvx, nvy = noise[k]
             mx, my, mvx, mvy = mx + nx, my + ny, mvx + nvx, mvy + nvy
         if law is not None:
+            if not k & chunk and k != k0:  # each tick of a chunk gets its mean
+                t1 = clock()
+                record.timed(k, t1 - t_start)
+                t_start = t1
             qx, qy, xx, xy, fx_lo, fx_hi, fy_lo, fy_hi = plan_ticks[k]
             zx, zy = qx + gain * (mx + mvx / w - xx), qy + gain * (my + mvy / w - xy)
             if not (fx_lo < cx < fx_hi and fy_lo < cy < fy_hi):
@@ -234,8 +239,8 @@ def close_loop(
             measured = measured_all[k]
             t1 = clock()
             command, plan = control(k, measured)
-            t2 = clock()
-            spent += t2 - t1
+            gaps.append(t1 - mark)
+            mark = clock()
             if not (
                 type(plan) is array and plan.dtype is f8 and plan.shape == (3, 2)
                 and type(command) is array and command.dtype is f8 and command.shape == (2,)
@@ -259,15 +264,17 @@ def close_loop(
         cx, vx = px + dx * ch + vx * shw, dx * wsh + vx * ch
         cy, vy = py + dy * ch + vy * shw, dy * wsh + vy * ch
         pxp, pyp = px, py
-        if k & chunk == chunk:  # each tick of the chunk gets its mean
-            t1 = clock()
-            record.ticks = k + 1
-            record.timed(k + 1, t1 - t_start - spent)
-            t_start, spent = t1, 0
     else:
         k = max(k0, end)  # every tick integrated (none: k0 >= end)
     record.ticks = k
-    record.timed(k, clock() - t_start - spent)
+    if law is not None:
+        record.timed(k, clock() - t_start)
+    else:  # gap j + 1 is tick j's end and tick j + 1's start; the first's start, the end
+        gaps.append(clock() - mark)  # and what a fall left are added to the last tick
+        per_tick = gaps[1 : k - k0 + 1]
+        if per_tick:
+            per_tick[-1] += gaps[0] + sum(gaps[k - k0 + 1 :])
+        record.loop_ns.extend(per_tick)
     return record, LoopState(last, (cx, cy, vx, vy), (pxp, pyp), history, record)
 
 
