@@ -62,9 +62,13 @@ def kkt_point(
             return KktPoint(x_free, np.zeros(0, int), np.zeros(0, bool), 0)
     lo = np.full(m, -np.inf) if lower is None else lower
     equality = np.isfinite(lo) & (lo == upper)
-    eq_rows = np.flatnonzero(equality)
-    held = {int(r): True for r in eq_rows}
-    for r, u in zip(active, at_upper, strict=True):
+    eq_rows = np.flatnonzero(equality) if equality.any() else np.zeros(0, int)
+    if not len(eq_rows) and not len(active):  # no row held: is x_free feasible?
+        r = A @ x_free
+        if np.maximum(r - upper, lo - r).max() <= feas_tol:
+            return KktPoint(x_free, np.zeros(0, int), np.zeros(0, bool), 0)
+    held = dict.fromkeys(eq_rows.tolist(), True)
+    for r, u in zip(np.asarray(active).tolist(), np.asarray(at_upper).tolist(), strict=True):
         held.setdefault(int(r), bool(u))
     changes = 0
     while True:
@@ -96,7 +100,8 @@ def kkt_point(
             changes += 1
             continue
         sign = np.where(ups, -y, y)  # > 0: the multiplier has the wrong sign
-        sign[np.isin(rows, eq_rows)] = -np.inf
+        if len(eq_rows):
+            sign[np.isin(rows, eq_rows)] = -np.inf
         if len(rows) and sign.max() > dual_tol:
             if changes >= max_changes:
                 return None

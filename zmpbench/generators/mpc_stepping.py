@@ -51,6 +51,12 @@ from zmpbench.generators.mpc_prediction import (
     riccati_cost,
 )
 from zmpbench.generators.stepping_qp import checked_solve, reference_blocks
+from zmpbench.generators.stepping_shape import (
+    TickShape,
+    TickShapes,
+    copy_sharing,
+    scatter_index,
+)
 from zmpbench.generators.stepping_timeline import (
     box_rows,
     box_violations,
@@ -65,6 +71,14 @@ from zmpbench.model import CartTable
 from zmpbench.params import check_non_negative, check_positive
 from zmpbench.plans import FootstepPlan
 from zmpbench.qp import check_solver
+
+#: what a copy of the generator shares (never changed once made; TickShapes: see there)
+_SHARED = frozenset(
+    {"mats", "model", "H1", "H1_inv", "G_r", "R_rr", "R_rx", "_scatter", "_plan", "_shapes"}
+    | {"_timelines", "timeline", "_planned_xy", "_landing", "_reach", "sample_index"}
+)
+#: caches whose entries never change: a copy gets its own dictionary of the same entries
+_CACHES = frozenset({"_hulls", "_boxes", "_patched"})
 
 
 class MpcStepping(PredictionGrid, OnlineGenerator):
@@ -150,6 +164,7 @@ class MpcStepping(PredictionGrid, OnlineGenerator):
         self.H1_inv = cho_solve(cho_factor(self.H1), np.eye(M))
         self.G_r = mats.gradient_map[:M, 6 : 6 + M]  # d^2 J / dz dr, per axis
         self.R_rr, self.R_rx = reference_blocks(mats, self.q_zmp, S)
+        self._scatter: dict[int, np.ndarray] = {}  # per count of free slots
         self.spectral_radius = closed_loop_spectral_radius(
             SimpleNamespace(mats=mats, terminal="riccati"), model
         )
@@ -163,9 +178,10 @@ class MpcStepping(PredictionGrid, OnlineGenerator):
         self._solved: tuple[np.ndarray, np.ndarray] | None = None
         self.plan_age = 0
         self._active = (np.zeros(0, int), np.zeros(0, bool))
-        self._polygons: dict = {}
-        self._samples: dict = {}
+        self._hulls: dict = {}
         self._boxes: dict = {}
+        self._patched: dict = {}
+        self._shapes: TickShapes | None = None
         self.status: Counter[str] = Counter()
         self.failed_ticks = 0
 
@@ -190,7 +206,8 @@ class MpcStepping(PredictionGrid, OnlineGenerator):
         self.timeline = self._timelines["ramped"]
         self._planned_xy = np.array([f.xy for f in self.timeline.placements])
         self._landing = self.timeline.landing.tolist()
-        self._polygons, self._samples, self._boxes = {}, {}, {}
+        self._hulls, self._boxes, self._patched = {}, {}, {}
+        self._shapes = self._tick_shapes()
         self._reach = (self.forward_m, self.lateral_min_m, self.lateral_max_m)
         kept = self.offsets[: len(self.timeline.placements)]
         self.offsets = np.zeros((len(self.timeline.placements), 2))
@@ -205,25 +222,24 @@ class MpcStepping(PredictionGrid, OnlineGenerator):
     def support_polygon(self, k: int) -> np.ndarray:
         """CCW vertices (v, 2) [m] of tick k's support polygon on the chosen (landed) feet."""
         tl = self.timeline
-        slots = tuple(int(s) for s in tl.feet[min(k, tl.n - 1)] if s >= 0)
-        return self._polygon(slots, (1.0,) * len(slots), exact=True)[0]
+        return self._hull(tuple(s for s in tl.feet[min(k, tl.n - 1)].tolist() if s >= 0))[0]
 
-    def _polygon(self, slots: tuple, weights: tuple, exact: bool, free: frozenset = frozenset()):
-        """(vertices (v, 2), G (MAX_EDGES, 2), g (MAX_EDGES,)) of the polygon of ``slots``
-        (``support_polygon``), free slots at their planned placement; cached."""
-        feet = tuple(self.timeline.placements[s] if s in free else self.placement(s) for s in slots)
-        key = (feet, weights if not exact else None, exact)
-        out = self._polygons.get(key)
+    def _hull(self, slots: tuple) -> tuple:
+        """(vertices (v, 2), G (MAX_EDGES, 2), g (MAX_EDGES,)) of the polygon of the landed
+        ``slots`` at their chosen placements: a rectangle, or the hull of two; cached (a
+        landed foot never moves again)."""
+        out = self._hulls.get(slots)
         if out is None:
-            plan = self._plan
-            vertices = support_polygon(
-                list(feet), weights, plan.foot_length_m, plan.foot_width_m, exact
-            )
-            out = (vertices, *halfplanes(vertices))
-            if len(self._polygons) > 512:
-                self._polygons.clear()
-            self._polygons[key] = out
+            plan, feet = self._plan, [self.placement(s) for s in slots]
+            ones = (1.0,) * len(slots)
+            vertices = support_polygon(feet, ones, plan.foot_length_m, plan.foot_width_m, True)
+            out = self._hulls[slots] = (vertices, *halfplanes(vertices))
         return out
+
+    def __deepcopy__(self, memo: dict) -> MpcStepping:
+        """A copy (a push trial) that shares what never changes once made (the set-up, the
+        plan, its timelines and :class:`TickShapes`): :func:`copy_sharing`."""
+        return copy_sharing(self, memo, _SHARED, _CACHES)
 
     # -- one tick ------------------------------------------------------------------------
     def step(
@@ -247,13 +263,13 @@ class MpcStepping(PredictionGrid, OnlineGenerator):
         origin = window[0]
         local = state.copy()
         local[0] -= origin
-        qp = self.qp(window, origin, local)
-        x = self.solve(*qp[:6])
+        shape = self._shape(window)
+        x = self.solve(shape, *self._rows(shape, window, origin, local))
         if x is not None:
-            M, F = self.M, len(qp[6])
+            M, F = self.M, len(shape.free)
             z = x[: 2 * M].reshape(2, M).T
             d = x[2 * M :].reshape(2, F).T
-            self.offsets[qp[6]] = d
+            self.offsets[shape.free] = d
             jerk = self.mats.jerk_z[0] @ z + self.mats.jerk_x[0] @ local
             self._solved = (z, local)
             self.plan_age = 0
@@ -271,84 +287,68 @@ class MpcStepping(PredictionGrid, OnlineGenerator):
     def qp(self, window: np.ndarray, origin: np.ndarray, local: np.ndarray):
         """(P, P^-1, q, A, lower, upper, free slots) of this tick's QP in the frame at
         ``origin`` (variables [z_x (M), z_y (M), d_x (F), d_y (F)])."""
-        tl, M, k = self.timeline, self.M, self.k
-        ticks = np.minimum(k + self.sample_index, tl.n - 1)
-        tl = self._convention_of(window[self.sample_index], ticks)
-        feet, weights = tl.feet[ticks].tolist(), tl.weights[ticks].round(12).tolist()
-        landing = self._landing
-        free = sorted({s for row in feet for s in row if s >= 0 and landing[s] > k})
-        F, column = len(free), {s: i for i, s in enumerate(free)}
-        W, fixed = np.zeros((M, F)), np.zeros((M, 2))
-        G, g = np.empty((M, MAX_EDGES, 2)), np.empty((M, MAX_EDGES))
-        free_set, samples = frozenset(free), self._samples
-        for j, (a, b), (wa, wb) in zip(range(M), feet, weights, strict=True):
-            # a landed foot's offset never changes again: its rows are cached with it
-            key = (a, b, wa, wb, a in column, b in column)
-            rows = samples.get(key)
-            if rows is None:
-                if len(samples) > 4096:  # a long walk's transfers: keep memory bounded
-                    samples.clear()
-                rows = samples[key] = self._sample_rows(a, b, wa, wb, free_set)
-            G[j], g[j], fixed[j] = rows
-            if a in column:
-                W[j, column[a]] += wa
-            if b in column:
-                W[j, column[b]] += wb
+        shape = self._shape(window)
+        return (
+            shape.hessian(self.H1),
+            shape.P_inv,
+            *self._rows(shape, window, origin, local),
+            shape.free,
+        )
+
+    def _shape(self, window: np.ndarray) -> TickShape:
+        """This tick's :class:`TickShape` (the convention chosen first, from ``window``)."""
+        if len(self._timelines) > 1:
+            ticks = np.minimum(self.k + self.sample_index, self.timeline.n - 1)
+            self._convention_of(window[self.sample_index], ticks)
+        return self._shapes.at(self.k)
+
+    def _rows(self, shape: TickShape, window: np.ndarray, origin: np.ndarray, local: np.ndarray):
+        """(q, A, lower, upper) of this tick's QP on its ``shape``: what the state, the
+        window and the landed feet add (their offsets move the reference and the polygons
+        they stand on)."""
+        M, F = self.M, len(shape.free)
+        n, n_poly = 2 * M + 2 * F, M * MAX_EDGES
+        moved = shape.moves @ self.offsets[shape.feet]  # (M, 2, 2): the landed feet's
+        fixed, shift = moved[:, 0], moved[:, 1] - origin  # in the reference, the polygon
+        values, g = shape.values, shape.g
+        if shape.exact:  # samples on the hull of two landed feet: its rows (W = 0 there)
+            values, g = self._exact_rows(shape)
+        Gx, Gy = values[:n_poly].reshape(M, MAX_EDGES), values[n_poly : 2 * n_poly].reshape(M, -1)
+        upper_poly = g + Gx * shift[:, :1] + Gy * shift[:, 1:]
+        A = np.zeros((n_poly + 2 * F, n))
+        index = self._scatter.get(F)
+        if index is None:
+            index = self._scatter[F] = scatter_index(M, F)
+        A.flat[index] = values
         r = window[self.sample_index] - origin + fixed
-        n = 2 * M + 2 * F
-        P, P_inv = np.zeros((n, n)), np.zeros((n, n))
-        coupling = self.G_r @ W
-        feet_block = W.T @ self.R_rr @ W + self.q_step * np.eye(F)
-        # the axes decouple in the cost: per axis [[H1, C], [C^T, D]]^-1 by its Schur
-        # complement on the precomputed H1^-1 (a dense inverse per tick costs 10x more)
-        K = self.H1_inv @ coupling
-        schur_inv = np.linalg.inv(feet_block - coupling.T @ K) if F else np.zeros((0, 0))
-        KS = K @ schur_inv
-        inv_zz, inv_zd = self.H1_inv + KS @ K.T, -KS
         p = np.concatenate(
             [local.ravel(order="F"), r.ravel(order="F"), self.u_prev, np.zeros(2 * M)]
         )
-        q = np.zeros(n)
+        q = np.empty(n)
         q[: 2 * M] = self.mats.gradient_map @ p
-        for axis in range(2):
-            z, d = slice(axis * M, (axis + 1) * M), slice(2 * M + axis * F, 2 * M + (axis + 1) * F)
-            P[z, z] = self.H1
-            P[z, d] = coupling
-            P[d, z] = coupling.T
-            P[d, d] = feet_block
-            P_inv[z, z], P_inv[z, d], P_inv[d, z], P_inv[d, d] = (
-                inv_zz,
-                inv_zd,
-                inv_zd.T,
-                schur_inv,
-            )
-            q[d] = W.T @ (self.R_rr @ r[:, axis] + self.R_rx @ local[:, axis])
-        A = np.zeros((M * MAX_EDGES + 2 * F, n))
-        lower = np.full(A.shape[0], -np.inf)
-        upper = np.ones(A.shape[0])
-        n_poly = M * MAX_EDGES
-        rows, samples = np.arange(n_poly), np.repeat(np.arange(M), MAX_EDGES)
-        A[rows, samples], A[rows, M + samples] = G[:, :, 0].ravel(), G[:, :, 1].ravel()
-        A[:n_poly, 2 * M : 2 * M + F] = -(G[:, :, :1] * W[:, None, :]).reshape(n_poly, F)
-        A[:n_poly, 2 * M + F :] = -(G[:, :, 1:] * W[:, None, :]).reshape(n_poly, F)
-        upper[:n_poly] = (g - G @ origin).ravel()
-        row = M * MAX_EDGES
-        for i, slot in enumerate(free):
-            prev = int(self.timeline.previous[slot])
-            key = (slot, prev in column)
-            box = self._boxes.get(key)
+        q_d = shape.q_r @ r + shape.q_x @ local  # (F, 2)
+        q[2 * M : 2 * M + F], q[2 * M + F :] = q_d[:, 0], q_d[:, 1]
+        lower, upper = np.full(A.shape[0], -np.inf), np.empty(A.shape[0])
+        upper[:n_poly] = upper_poly.ravel()
+        for i, (slot, (prev, prev_free)) in enumerate(zip(shape.free, shape.boxes, strict=True)):
+            box = self._boxes.get((slot, prev_free))
             if box is None:  # a landed previous foot never moves again: cached with it
-                landed = None if prev in column else self.offsets[prev]
-                box = self._boxes[key] = box_rows(self.timeline, slot, prev, landed, *self._reach)
-            Rt, lo, hi = box
-            if prev in column:
-                for axis in range(2):
-                    A[row : row + 2, 2 * M + axis * F + column[prev]] = -Rt[:, axis]
-            for axis in range(2):
-                A[row : row + 2, 2 * M + axis * F + i] = Rt[:, axis]
-            lower[row : row + 2], upper[row : row + 2] = lo, hi
-            row += 2
-        return P, P_inv, q, A, lower, upper, free
+                landed = None if prev_free else self.offsets[prev]
+                box = box_rows(self.timeline, slot, prev, landed, *self._reach)
+                self._boxes[(slot, prev_free)] = box
+            row = n_poly + 2 * i
+            lower[row : row + 2], upper[row : row + 2] = box[1], box[2]
+        return q, A, lower, upper
+
+    def _exact_rows(self, shape: TickShape) -> tuple[np.ndarray, np.ndarray]:
+        """``shape``'s values and g with the rows of its samples on two landed feet
+        (:meth:`TickShape.on_hulls`); kept with the shape, as the feet never move again."""
+        found = self._patched.get(id(shape))
+        if found is None or found[0] is not shape:
+            if len(self._patched) > 256:
+                self._patched.clear()
+            found = self._patched[id(shape)] = (shape, *shape.on_hulls(self._hull))
+        return found[1:]
 
     def _convention_of(self, reference: np.ndarray, ticks: np.ndarray):
         """The ramped or stepped timeline, as the window's ``reference`` (M, 2) at ``ticks``
@@ -357,25 +357,22 @@ class MpcStepping(PredictionGrid, OnlineGenerator):
             line = nearer_timeline(self._timelines, self._planned_xy, reference, ticks)
             if line is not None:
                 self.timeline, self._timelines = line, {"chosen": line}
+                self._shapes = self._tick_shapes()
         return self.timeline
 
-    def _sample_rows(self, a: int, b: int, wa: float, wb: float, free: frozenset):
-        """(G (MAX_EDGES, 2), g (MAX_EDGES,), fixed (2,)) of a sample on slots a, b (b = -1
-        in single support) with weights wa, wb: its polygon's half-planes (free slots at
-        their planned placement) and the shift of its reference by the landed feet's
-        offsets."""
-        slots, ws = ((a,), (wa,)) if b < 0 else ((a, b), (wa, wb))
-        exact = not free.intersection(slots)
-        _, G, g = self._polygon(slots, ws, exact, free)
-        fixed = sum(w * self.offsets[s] for s, w in zip(slots, ws, strict=True) if s not in free)
-        return G, g, fixed
+    def _tick_shapes(self) -> TickShapes:
+        """A new cache of the current timeline's :class:`TickShape` per tick."""
+        names = ("H1_inv", "G_r", "R_rr", "R_rx", "q_step")
+        foot_m = (self._plan.foot_length_m, self._plan.foot_width_m)
+        constants = {a: getattr(self, a) for a in names}
+        return TickShapes(self.timeline, self.sample_index, constants, foot_m)
 
-    def solve(self, P, P_inv, q, A, lower, upper) -> np.ndarray | None:
+    def solve(self, shape: TickShape, q, A, lower, upper) -> np.ndarray | None:
         """The checked minimiser, or None (a failed tick):
         :func:`zmpbench.generators.stepping_qp.checked_solve`."""
         x, self._active = checked_solve(
-            P, P_inv, q, A, lower, upper, self._active, self.solver, self.max_changes,
-            self.check_tol_m, self.status,
+            lambda: shape.hessian(self.H1), shape.P_inv, q, A, lower, upper, self._active,
+            self.solver, self.max_changes, self.check_tol_m, self.status,
         )  # fmt: skip
         return x
 

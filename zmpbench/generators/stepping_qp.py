@@ -5,6 +5,7 @@ blocks in the reference that the condensed MPC matrices leave out, and the check
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -44,7 +45,7 @@ def reference_blocks(
 
 
 def checked_solve(
-    P: np.ndarray,
+    hessian: Callable[[], np.ndarray],
     P_inv: np.ndarray,
     q: np.ndarray,
     A: np.ndarray,
@@ -56,9 +57,10 @@ def checked_solve(
     check_tol_m: float,
     status: Counter,
 ):
-    """The minimiser of 1/2 y^T P y + q^T y s.t. lower <= A y <= upper that satisfies the
-    optimality conditions (:func:`zmpbench.qp_check.kkt_point`), and its active set, or
-    (None, guess) for a failed tick; ``status`` counts how each tick was settled.
+    """The minimiser of 1/2 y^T P y + q^T y s.t. lower <= A y <= upper (P = ``hessian()``,
+    formed only for the back end) that satisfies the optimality conditions
+    (:func:`zmpbench.qp_check.kkt_point`), and its active set, or (None, guess) for a failed
+    tick; ``status`` counts how each tick was settled.
 
     First the active-set iteration from ``guess`` (the previous tick's rows, those that
     still exist), then from no rows, up to ``max_changes`` changes each; otherwise the
@@ -80,7 +82,7 @@ def checked_solve(
     if solver == "osqp":
         options["polishing"] = True  # an exact active-set point where OSQP finds one
     try:
-        problem = qpsolvers.Problem(sp.csc_matrix(P), q, G, h)
+        problem = qpsolvers.Problem(sp.csc_matrix(hessian()), q, G, h)
         found = qpsolvers.solve_problem(problem, solver=solver, **options)
         x = found.x if found.found else None
     except Exception:  # a back end's error is a failed tick
