@@ -27,7 +27,9 @@ Every answer satisfies the QP's optimality conditions: an active-set iteration
 (:func:`zmpbench.qp_check.kkt_point`) from the previous tick's active set, then from the
 empty one, returns only checked points; where it does not converge a qpsolvers back end
 solves and its answer is accepted only through the same check. A tick with no checked
-answer applies the previous plan (``failed_ticks``). The chosen footsteps are in the
+answer applies the previous plan (``failed_ticks``). What the timeline alone fixes of a
+tick's QP is built once per tick and kept (:class:`zmpbench.generators.stepping_shape.
+TickShapes`, shared by a push trial's copies). The chosen footsteps are in the
 extras (``footsteps``); in the closed loop the plant's ZMP is held in the chosen feet
 (``places_footsteps``, :meth:`MpcStepping.support_polygon`).
 """
