@@ -125,7 +125,7 @@ class TickShapes:
         sample_index: np.ndarray,
         constants: dict,
         foot_m: tuple[float, float],
-        limit: int = 1024,
+        limit: int = 1536,
     ) -> None:
         self.line, self.sample_index, self.constants = line, sample_index, constants
         self.foot_m, self.limit = foot_m, limit
