@@ -63,9 +63,13 @@ def kkt_point(
             return KktPoint(x_free, np.zeros(0, int), np.zeros(0, bool), 0)
     lo = np.full(m, -np.inf) if lower is None else lower
     equality = np.isfinite(lo) & (lo == upper)
-    eq_rows = np.flatnonzero(equality)
-    held = {int(r): True for r in eq_rows}
-    for r, u in zip(active, at_upper, strict=True):
+    eq_rows = np.flatnonzero(equality) if equality.any() else np.zeros(0, int)
+    if not len(eq_rows) and not len(active):  # no row held: is x_free feasible?
+        r = A @ x_free
+        if np.maximum(r - upper, lo - r).max() <= feas_tol:
+            return KktPoint(x_free, np.zeros(0, int), np.zeros(0, bool), 0)
+    held = dict.fromkeys(eq_rows.tolist(), True)
+    for r, u in zip(np.asarray(active).tolist(), np.asarray(at_upper).tolist(), strict=True):
         held.setdefault(int(r), bool(u))
     changes = 0
     columns: dict[int, np.ndarray] = {}  # row -> P^-1 a_row, computed once per call
