@@ -259,7 +259,7 @@ class LinearMpc(PredictionGrid, OnlineGenerator):
         local_x[0] -= origin
         p = self._p  # [x0 (6), z_ref (2M), u_prev (2), v_ref (2M)], preallocated
         p[:6] = local_x.ravel(order="F")  # x axis, then y axis
-        p[6 : 6 + 2 * M] = (window[idx] - origin).ravel(order="F")
+        np.subtract(window[idx].T, origin[:, None], out=p[6 : 6 + 2 * M].reshape(2, M))
         p[6 + 2 * M : 8 + 2 * M] = self.u_prev
         if self.q_vel > 0:
             v_ref = np.gradient(window, self.model.dt_s, axis=0)[idx]
@@ -271,14 +271,14 @@ class LinearMpc(PredictionGrid, OnlineGenerator):
         if self.constraints:
             H = support.H[idx]  # (M, E, 2)
             # unused rows read 0 z <= 1 - margin, still always true (margin_m < 0.5)
-            upper[:n_poly] = (support.h[idx] - H @ origin).ravel()
+            np.subtract(support.h[idx].ravel(), H.reshape(-1, 2) @ origin, out=upper[:n_poly])
             if self.margin_m:
                 upper[:n_poly] -= self.margin_m
-            if self._last_H is None or not (H == self._last_H).all():
+            if self._last_H is None or H.tobytes() != self._last_H_bytes:
                 self._A_values[:n_poly] = H[:, :, 0].ravel()
                 self._A_values[n_poly : 2 * n_poly] = H[:, :, 1].ravel()
                 Ax = self._A_values[self._csc_order]
-                self._last_H = H
+                self._last_H, self._last_H_bytes = H, H.tobytes()
         if self.terminal == "capture":
             lower[n_poly:] = upper[n_poly:] = -(self.mats.dcm_x @ local_x)
             return p, lower, upper, Ax

@@ -109,6 +109,7 @@ class MpcStepping(PredictionGrid, OnlineGenerator):
         "positions in one QP; needs the footstep plan"
     )
     receives = frozenset({"plan", "state"})
+    requires = ("qpsolvers",)  # the fallback back end (a core dependency): imported apart
     #: the closed loop holds the plant's ZMP in this generator's chosen feet
     places_footsteps = True
 

@@ -4,6 +4,7 @@ blocks in the reference that the condensed MPC matrices leave out, and the check
 
 from __future__ import annotations
 
+import warnings
 from collections import Counter
 from collections.abc import Callable
 
@@ -83,7 +84,9 @@ def checked_solve(
         options["polishing"] = True  # an exact active-set point where OSQP finds one
     try:
         problem = qpsolvers.Problem(sp.csc_matrix(hessian()), q, G, h)
-        found = qpsolvers.solve_problem(problem, solver=solver, **options)
+        with warnings.catch_warnings():  # its status is counted: no warning per tick
+            warnings.simplefilter("ignore")
+            found = qpsolvers.solve_problem(problem, solver=solver, **options)
         x = found.x if found.found else None
     except Exception:  # a back end's error is a failed tick
         x = None
