@@ -185,6 +185,18 @@ def _sigterm_interrupts() -> Iterator[list[bool]]:
         signal.signal(signal.SIGTERM, previous)
 
 
+@contextmanager
+def _interrupts_held() -> Iterator[None]:
+    """Ctrl-C and SIGTERM held while the block runs and delivered after it, so that an
+    interrupt never falls between a row written and the row counted."""
+    held = {signal.SIGINT, signal.SIGTERM}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
 class Progress:
     """One bar for the whole run (tqdm) on a terminal: elapsed, ETA, the current
     experiment, done and failed counts; on a log (not a terminal), a plain line every
@@ -296,8 +308,9 @@ def run_batches(
                                 if row.get("status") == "skipped" and row["run_key"] in measured:
                                     summary.kept_measured += 1  # keep what was measured
                                 else:
-                                    store.append([{**row, **stamp, **slots}])
-                                    summary.ran += 1
+                                    with _interrupts_held():  # a row is kept and counted
+                                        store.append([{**row, **stamp, **slots}])
+                                        summary.ran += 1
                                 summary.failed += row.get("status") == "failed"
                                 if bar is not None:
                                     bar.update(row)
