@@ -229,7 +229,7 @@ def test_generate_physics_without_mujoco_names_the_extra(monkeypatch, tmp_path, 
     assert code == 2 and 'pip install ".[physics]"' in err and "\n" not in err
 
 
-def test_a_physics_job_is_skipped_out_of_reach_and_keyed_by_its_mode(talos_model):
+def test_a_physics_job_out_of_reach_is_unsupported_and_keyed_by_its_mode(talos_model):
     g1 = get_robot("g1")
     job = Job(
         "physics",
@@ -241,7 +241,7 @@ def test_a_physics_job_is_skipped_out_of_reach_and_keyed_by_its_mode(talos_model
         physics="admittance",
     )
     row = evaluate(job)
-    assert row["status"] == "skipped" and "reach" in row["error"]
+    assert row["status"] == "unsupported" and "reach" in row["error"]  # never retried
     assert replace(job, physics="open").key != job.key != replace(job, physics=None).key
 
 

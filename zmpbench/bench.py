@@ -189,13 +189,16 @@ def evaluate(job: Job) -> dict[str, Any]:
             from zmpbench.robots import require_robot
 
             require_robot(job.robot)
-            if job.physics is not None:  # no mujoco, a stride out of reach: skipped
+            if job.physics is not None:  # no mujoco: skipped; a stride out of reach
                 from zmpbench.robots.physics import check_physics
 
                 check_physics(job.robot, reference.plan, job.physics)
         generator = make(job.generator, **job.params)
-    except (MissingDependency, OutOfReach) as exc:
+    except MissingDependency as exc:  # measured nothing: a later run here tries again
         row.update(status="skipped", error=str(exc))
+        return row
+    except OutOfReach as exc:  # a plan the robot cannot walk: so on every run
+        row.update(status="unsupported", error=str(exc))
         return row
     except Exception as exc:
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}")

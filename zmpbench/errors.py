@@ -88,7 +88,7 @@ class GeneratorUnavailable(MissingDependency):
 
 
 class OutOfReach(ZmpBenchError, ValueError):
-    """A walk longer-strided than a robot's legs reach: its physics rows are ``skipped``."""
+    """A walk longer-strided than a robot's legs reach: its physics rows are ``unsupported``."""
 
 
 class GeneratorFailure(ZmpBenchError, RuntimeError):

@@ -24,8 +24,8 @@ and the ``[report]`` table. An experiment file, in short::
                                    # whole-body evaluation (default 0.05; per [[runs]] too)
     physics = ["open", "admittance"]   # with robot: also execute it in MuJoCo in each of
                                    # these modes (zmpbench.robots.physics): the physics
-                                   # columns (skipped without the physics extra, or where
-                                   # a stride is out of the robot's reach)
+                                   # columns (skipped without the physics extra;
+                                   # unsupported where a stride is out of its reach)
 
     loop = "stabilizer"            # or "open" (default; "stabilizer" with disturbances),
     k_xi = 3.0                     # "feedback", a list, per [[runs]]; stabilizer gain [1/s]

@@ -59,7 +59,7 @@ class PhysicsSpec:
         (:mod:`zmpbench.robots.stabilizer`), chosen by the sweep of ``docs/methods.md``.
     max_stride_m : the longest step (distance between consecutive placements of one
         foot [m]) this robot's legs reach at its cart-table CoM height; a walk with a
-        longer one is out of reach (its rows are skipped).
+        longer one is out of reach (its rows are unsupported).
     """
 
     gains: tuple[JointGains, ...]

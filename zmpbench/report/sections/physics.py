@@ -57,7 +57,7 @@ def _physics_rows(rows: pd.DataFrame) -> pd.DataFrame:
 def build(rows: pd.DataFrame, ctx: SectionContext, spec: ReportSpec) -> list[Block]:
     ok = _physics_rows(rows)
     out: list[Block] = []
-    skipped = rows[rows["status"] == "skipped"]
+    skipped = rows[rows["status"].isin(["skipped", "unsupported"]) & rows["error"].notna()]
     kicks = _kick_rows(rows)
     if ok.empty and kicks.empty:
         reasons = sorted(set(rows["error"].dropna()) - {""})
@@ -67,7 +67,7 @@ def build(rows: pd.DataFrame, ctx: SectionContext, spec: ReportSpec) -> list[Blo
         out += _executions(ok, rows, spec)
     if not skipped.empty:
         reasons = skipped.groupby(["robot", "scenario"])["error"].first().reset_index()
-        out.append(Table("Skipped rows and why.", reasons))
+        out.append(Table("Rows not run here (skipped or out of a robot's reach) and why.", reasons))
     if not kicks.empty:
         out.append(
             Table(
