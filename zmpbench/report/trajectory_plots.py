@@ -50,7 +50,8 @@ def trajectories_against_time(
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time [s]")
     axes[0].set_title(title)
-    axes[0].legend(fontsize=7, ncol=2, loc="best")
+    # one column for one or two runs: a two-column box of long labels finds no free corner
+    axes[0].legend(fontsize=7, ncol=2 if len(runs) > 2 else 1, loc="best")
     if fig is not None:
         drawing.save(fig, path)
 
