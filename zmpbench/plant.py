@@ -361,8 +361,13 @@ def _checked(k: int, command: object, plan: object) -> tuple[np.ndarray, np.ndar
     return command, plan
 
 
+def first_tick_at(t_s: float, dt_s: float) -> int:
+    """The first tick with t >= ``t_s`` [s] on a grid of ``dt_s`` [s] (a kick's tick)."""
+    return int(math.ceil(t_s / dt_s - 1e-9))
+
+
 def kick_tick(reference: Reference, disturbances: Disturbances) -> int | None:
     """The first tick with t >= T of the scenario's kick, or None without one."""
     if disturbances.kick_t_s is None:
         return None
-    return int(math.ceil(disturbances.kick_t_s / reference.dt_s - 1e-9))
+    return first_tick_at(disturbances.kick_t_s, reference.dt_s)

@@ -22,6 +22,7 @@ import numpy as np
 
 from zmpbench.errors import ScenarioError
 from zmpbench.model import CartTable
+from zmpbench.plant import first_tick_at
 from zmpbench.reference import Reference
 from zmpbench.robots.physics import build, check_physics
 from zmpbench.robots.replay import PhysicsUnstable, Replay
@@ -93,7 +94,7 @@ def largest_kick_m_s(
     without a kick."""
     from zmpbench.loop import bisect_largest
 
-    tick = int(math.ceil(t_s / model.dt_s - 1e-9))
+    tick = first_tick_at(t_s, model.dt_s)
     kicks = PhysicsKicks(com_xy, reference, model, robot, tick, direction, mode)
     if not kicks.calm_ok:
         raise ScenarioError("the undisturbed walk falls in physics: no kick to bisect")
@@ -130,7 +131,7 @@ def physics_push_row(
         cart_max, cart_trials = math.nan, 0
         if cart.calm_ok:
             cart_max, cart_trials = bisect_largest(cart.survives, push.max_m_s, push.resolution_m_s)
-        tick = int(math.ceil(t_s / job.model.dt_s - 1e-9))
+        tick = first_tick_at(t_s, job.model.dt_s)
         com = pattern.com[:, 0, :]
         kicks = PhysicsKicks(com, reference, job.model, job.robot, tick, direction, job.physics)
         if not kicks.calm_ok:
