@@ -182,31 +182,20 @@ def build_sections(tasks: list) -> list[list[Block]]:
     the time is drawing figures, so the sections are built by forked workers, one per
     core the process may use (at most 4), where the platform forks; in order either way.
     A builder's exception is raised here as it would be in-process."""
-    import os
-
-    workers = min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1)
-    if workers < 2 or len(tasks) < 2 or "fork" not in _start_methods():
-        _TASKS[:] = tasks
-        try:
-            return [_build_section(i) for i in range(len(tasks))]
-        finally:
-            _TASKS.clear()
     import multiprocessing
+    import os
     from concurrent.futures import ProcessPoolExecutor
 
-    _TASKS[:] = tasks  # the forked workers inherit them: nothing large is pickled
+    workers = min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1)
+    _TASKS[:] = tasks  # forked workers inherit them: nothing large is pickled
     try:
+        if workers < 2 or len(tasks) < 2 or "fork" not in multiprocessing.get_all_start_methods():
+            return [_build_section(i) for i in range(len(tasks))]
         context = multiprocessing.get_context("fork")
         with ProcessPoolExecutor(workers, mp_context=context) as pool:
             return list(pool.map(_build_section, range(len(tasks))))
     finally:
         _TASKS.clear()
-
-
-def _start_methods() -> list[str]:
-    import multiprocessing
-
-    return multiprocessing.get_all_start_methods()
 
 
 def with_legends(blocks: Sequence[Block]) -> list[Block]:
