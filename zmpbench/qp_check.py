@@ -63,8 +63,9 @@ def kkt_point(
             return KktPoint(x_free, np.zeros(0, int), np.zeros(0, bool), 0)
     lo = np.full(m, -np.inf) if lower is None else lower
     equality = np.isfinite(lo) & (lo == upper)
-    eq_rows = np.flatnonzero(equality) if equality.any() else np.zeros(0, int)
-    if not len(eq_rows) and not len(active):  # no row held: is x_free feasible?
+    eq_rows = np.flatnonzero(equality)
+    # no row held, two-sided rows (one-sided ones were tested above): is x_free feasible?
+    if lower is not None and not len(eq_rows) and not len(active):
         r = A @ x_free
         if np.maximum(r - upper, lo - r).max() <= feas_tol:
             return KktPoint(x_free, np.zeros(0, int), np.zeros(0, bool), 0)
