@@ -71,9 +71,9 @@ def to_frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
     import pandas as pd
 
     frame = pd.DataFrame(rows)
-    for column in COLUMNS:
-        if column not in frame:
-            frame[column] = pd.NA
+    missing = [c for c in COLUMNS if c not in frame]
+    if missing:  # at once: one column at a time fragments the frame
+        frame = pd.concat([frame, pd.DataFrame(pd.NA, frame.index, missing, dtype=object)], axis=1)
     frame = frame[list(COLUMNS)]
     for column, dtype in COLUMNS.items():
         if dtype == "float64":
