@@ -7,6 +7,7 @@ convention of the README: each constructor argument is checked with
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import time
@@ -193,6 +194,23 @@ class Standing(OfflineGenerator):
         states = np.zeros((zmp.shape[0], 3, 2))
         states[:, 0] = zmp[0]
         return states, None
+
+
+class Logged(OfflineGenerator):
+    """Offline, as :class:`Standing`, after ``hold_s`` of sleep; appends to the file ``log``
+    one line per solve: its start and end (monotonic clock [s]) and the CPUs it may run on."""
+
+    def __init__(self, log: str = "", hold_s: float = 0.2) -> None:
+        super().__init__()
+        self.log, self.hold_s = log, float(hold_s)
+
+    def solve(self, zmp: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, None]:
+        start = time.monotonic()
+        time.sleep(self.hold_s)
+        cpus = ",".join(map(str, sorted(os.sched_getaffinity(0))))
+        with open(self.log, "a") as fh:
+            fh.write(f"{start} {time.monotonic()} {cpus}\n")
+        return Standing().solve(zmp, x0)
 
 
 class DcmFeedback(OnlineGenerator):

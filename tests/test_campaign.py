@@ -62,16 +62,19 @@ def test_batches_follow_what_each_experiment_measures(tmp_path):
     fresh = load_experiment(write_experiment(tmp_path, "fresh", "fresh_process = true\n"))
     executor = LocalExecutor(2)
     batches = plan_batches([shared, alone, fresh], executor, 60.0)
-    # fresh-interpreter runs share the local slots (first: the longest), timing runs alone
-    assert [b.name for b in batches] == ["shared", "one at a time"]
-    assert batches[0].executor is executor and batches[0].jobs == fresh.jobs + shared.jobs
+    # one local batch: fresh-interpreter runs first (the longest), timing runs marked for
+    # a core of their own (zmpbench.executors)
+    (batch,) = batches
+    assert batch.executor is executor and batch.jobs == fresh.jobs + alone.jobs + shared.jobs
     assert all(j.fresh_process for j in fresh.jobs) and not any(
         j.fresh_process for j in shared.jobs + alone.jobs
     )
-    assert isinstance(batches[1].executor, LocalExecutor) and batches[1].executor.n_jobs == 1
+    assert all(j.exclusive for j in alone.jobs)
+    assert not any(j.exclusive for j in shared.jobs + fresh.jobs)
     # another executor does not know fresh interpreters: they run apart, one at a time
     other = plan_batches([shared, alone, fresh], object(), 60.0)
     assert [b.name for b in other] == ["shared", "one at a time", "fresh interpreter"]
+    assert isinstance(other[1].executor, LocalExecutor) and other[1].executor.n_jobs == 1
     assert isinstance(other[2].executor, FreshProcessExecutor) and other[2].executor.n_jobs == 1
     # on a cluster every job goes to the cluster's executor
     (only,) = plan_batches([shared, alone, fresh], executor, 60.0, distributed=True)

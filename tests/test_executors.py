@@ -1,5 +1,7 @@
 """Failure isolation, time limits, resume after SIGKILL, and the Dask executor."""
 
+import io
+import itertools
 import os
 import signal
 import subprocess
@@ -11,9 +13,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from zmpbench import executors
 from zmpbench.bench import Job
 from zmpbench.campaign import Batch, run_batches
-from zmpbench.executors import LocalExecutor
+from zmpbench.executors import LocalExecutor, core_split
 from zmpbench.results import TIMING_COLUMNS, ResultsStore
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -273,3 +276,95 @@ print(row["status"], row["peak_rss_mb"], row["wall_ms"])
     assert status == "ok"
     assert 0 < float(peak_mb) < 600  # the parent's 600 MB are not the run's
     assert float(wall_ms) > 0
+
+
+@pytest.fixture
+def logged_registered(register_generator):
+    register_generator("test-logged", "tests.doubles:Logged")
+
+
+def logged_jobs(log, experiment, n, hold_s, **fields):
+    return [
+        Job(
+            experiment,
+            "straight-v1:ramped",
+            "test-logged",
+            {"log": str(log), "hold_s": hold_s + 0.001 * i},
+            **fields,
+        )
+        for i in range(n)
+    ]
+
+
+def solves(log):
+    """(start, end, CPUs) of each solve the Logged double wrote to ``log``, by start."""
+    lines = [line.split() for line in Path(log).read_text().splitlines()]
+    return sorted((float(a), float(b), set(map(int, c.split(",")))) for a, b, c in lines)
+
+
+def test_timed_jobs_run_one_at_a_time_on_a_core_of_their_own_beside_the_others(
+    tmp_path, logged_registered
+):
+    split = core_split()
+    if split is None:
+        pytest.skip("needs two CPUs that are not threads of one core")
+    before = os.sched_getaffinity(0)
+    timed = logged_jobs(tmp_path / "timed.log", "timing", 3, 0.4, exclusive=True)
+    shared = logged_jobs(tmp_path / "shared.log", "sweep", 8, 0.15)
+    rows = list(LocalExecutor(2).map_unordered(shared + timed))
+    assert os.sched_getaffinity(0) == before  # the parent's CPUs are given back
+    by = pd.DataFrame(rows).groupby("experiment")
+    assert by.get_group("timing")["own_core"].tolist() == [True] * 3
+    assert by.get_group("sweep")["own_core"].isna().all()
+    assert set(pd.DataFrame(rows)["slots"]) == {2}
+    t, s = solves(tmp_path / "timed.log"), solves(tmp_path / "shared.log")
+    assert len(t) == 3 and len(s) == 8
+    assert all(a[1] <= b[0] for a, b in itertools.pairwise(t))  # never two at once
+    assert all(cpus == split[0] for _, _, cpus in t)
+    # the shared jobs that started while a timed one ran ran beside it, off its core
+    beside = [cpus for start, _, cpus in s if any(a <= start <= b for a, b, _ in t)]
+    assert beside and all(cpus <= split[1] for cpus in beside)
+
+
+def test_without_two_separate_cores_timed_jobs_run_alone_after_the_others(
+    tmp_path, logged_registered, monkeypatch
+):
+    monkeypatch.setattr(executors, "core_split", lambda: None)
+    timed = logged_jobs(tmp_path / "timed.log", "timing", 2, 0.1, exclusive=True)
+    shared = logged_jobs(tmp_path / "shared.log", "sweep", 4, 0.1)
+    rows = pd.DataFrame(list(LocalExecutor(2).map_unordered(timed + shared)))
+    t, s = solves(tmp_path / "timed.log"), solves(tmp_path / "shared.log")
+    assert max(end for _, end, _ in s) <= min(start for start, _, _ in t)
+    assert t[0][1] <= t[1][0]
+    timing = rows[rows["experiment"] == "timing"]
+    assert timing["slots"].tolist() == [1, 1] and timing["own_core"].isna().all()
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"), [("0-1", {0, 1}), ("2,6", {2, 6}), ("0-1,8-9\n", {0, 1, 8, 9})]
+)
+def test_siblings_read_the_kernels_list_of_threads_of_one_core(text, expected, monkeypatch):
+    monkeypatch.setattr(executors, "open", lambda path: io.StringIO(text), raising=False)
+    assert executors.siblings(1) == expected
+
+
+def test_no_core_of_its_own_where_the_other_cpus_are_its_threads(monkeypatch):
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
+    monkeypatch.setattr(executors, "siblings", lambda cpu: {0, 1})
+    assert executors.core_split() is None
+    monkeypatch.setattr(executors, "siblings", lambda cpu: {cpu})
+    assert executors.core_split() == ({1}, {0})
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {3})
+    assert executors.core_split() is None
+
+
+def test_interference_pairs_each_timed_job_alone_and_beside_in_alternating_order():
+    from zmpbench.interference import ratios
+
+    calls = []
+    jobs = [Job("t", "straight-v1:ramped", "kajita-preview", {"preview_samples": 40})]
+    found = ratios(jobs, lambda: calls.append("pause"), lambda: calls.append("resume"), 2)
+    # round 0 alone then beside, round 1 beside then alone; paused after each pair
+    assert calls == ["pause", "resume", "pause", "resume", "pause", "pause"]
+    for measure in ("compute_ms", "step_us_median"):
+        assert len(found[measure]) == 2 and np.all(found[measure] > 0)

@@ -78,6 +78,9 @@ class Job:
     #: run in a fresh interpreter rather than a forked child (memory experiments: a
     #: fresh interpreter's peak memory is one run's, imports included); not in the key
     fresh_process: bool = False
+    #: run one at a time on a core of its own (timing experiments; see
+    #: :mod:`zmpbench.executors`); not in the key
+    exclusive: bool = False
     #: the pattern is also executed on ``robot`` in MuJoCo in this mode ('open' or
     #: 'admittance', :mod:`zmpbench.robots.physics`: the physics columns), or None
     physics: str | None = None

@@ -3,14 +3,15 @@
 ``run_campaign`` takes the experiments chosen on the command line, drops the jobs whose
 rows this machine already measured (unless ``rerun``), runs the rest in batches (shared
 jobs on the given executor; jobs of ``exclusive`` experiments, which measure time, one at
-a time; jobs of ``fresh_process`` experiments, which measure memory, each in a fresh
-interpreter), appends every row to the store the moment it finishes and shows one
+a time, on the local executor on a core of their own beside the shared jobs
+(:mod:`zmpbench.executors`); jobs of ``fresh_process`` experiments, which measure memory,
+each in a fresh interpreter), appends every row to the store the moment it finishes and shows one
 progress bar for the whole run. Interrupted (Ctrl-C, SIGTERM) it stops its children and
 keeps every finished row; at the end the store keeps only the newest row of each key.
 
 A run that several experiments ask for (the same generator, parameters, scenario, model,
 loop, robot and repeats: the 500 s walks of ``overview`` and ``memory``, say) runs once,
-in the quietest batch that has it (a fresh interpreter before one at a time before
+in the quietest place that has it (a fresh interpreter before one at a time before
 shared), and its row is written for each of them; the copies name the experiment that
 ran it (``measured_in``) and have no ``wall_ms``, so that no wall time is counted twice.
 
@@ -81,11 +82,12 @@ def plan_batches(
     timeout_s: float,
     distributed: bool = False,
 ) -> list[Batch]:
-    """Split the experiments' jobs into the shared and one-at-a-time batches. Jobs of
-    ``fresh_process`` experiments share the local executor's slots (first, being the
-    longest), each in a fresh interpreter; with another executor they run one at a time
-    in fresh interpreters after the rest. On a cluster (``distributed``) every job goes
-    to ``executor``."""
+    """Split the experiments' jobs into the shared and one-at-a-time batches. On the local
+    executor one batch holds them all: jobs of ``fresh_process`` experiments first (the
+    longest), each in a fresh interpreter, and those of ``exclusive`` ones, which the
+    executor runs one at a time on a core of their own beside the rest. With another
+    executor the exclusive jobs run one at a time after the rest, and the fresh-interpreter
+    ones after them. On a cluster (``distributed``) every job goes to ``executor``."""
     shared: list[Job] = []
     alone: list[Job] = []
     fresh: list[Job] = []
@@ -100,7 +102,7 @@ def plan_batches(
             target = shared
         target.extend(experiment.jobs)
     if isinstance(executor, LocalExecutor):
-        shared, fresh = fresh + shared, []
+        shared, alone, fresh = fresh + alone + shared, [], []
     batches = [
         Batch("shared", _unique(shared), executor),
         Batch("one at a time", _unique(alone), LocalExecutor(1, timeout_s), rank=1),
@@ -115,19 +117,22 @@ def _unique(jobs: list[Job]) -> list[Job]:
 
 def _work(job: Job) -> Job:
     """What a job computes, whichever experiment asks for it (equal for equal work)."""
-    return dataclasses.replace(job, experiment="", trajectory_dir=None, fresh_process=False)
+    return dataclasses.replace(
+        job, experiment="", trajectory_dir=None, fresh_process=False, exclusive=False
+    )
 
 
 def share_work(batches: Sequence[Batch]) -> tuple[list[Batch], dict[str, list[Job]]]:
     """The batches with each job that other experiments also ask for kept once, and, per
     kept job's key, the jobs whose rows are copies of its row. The kept one is the job of
-    the lowest batch rank, in a fresh interpreter first (it measures memory too); a job
+    the lowest rank: in a fresh interpreter first (it measures memory too), then an
+    exclusive one, then by its batch's rank; a job
     that saves its trajectory is kept before one that does not, and one that saves it
     elsewhere than the kept one is not a copy (it runs itself)."""
     candidates: dict[Job, list[tuple[int, Job]]] = {}
     for batch in batches:
         for job in batch.jobs:
-            rank = 0 if job.fresh_process else batch.rank
+            rank = 0 if job.fresh_process else 1 if job.exclusive else batch.rank
             candidates.setdefault(_work(job), []).append((rank, job))
     copies: dict[str, list[Job]] = {}
     dropped: set[str] = set()
@@ -299,7 +304,8 @@ def run_batches(
         try:
             with _sigterm_interrupts() as terminated:
                 for batch in todo:
-                    # how many runs ran at once beside this row's (its wall time's share)
+                    # how many runs ran at once beside this row's (its wall time's share),
+                    # unless the executor says so for each row (zmpbench.executors)
                     slots = {"slots": getattr(batch.executor, "n_jobs", None)}
                     with closing(batch.executor.map_unordered(batch.jobs)) as rows:
                         for first in rows:
@@ -309,7 +315,7 @@ def run_batches(
                                     summary.kept_measured += 1  # keep what was measured
                                 else:
                                     with _interrupts_held():  # a row is kept and counted
-                                        store.append([{**row, **stamp, **slots}])
+                                        store.append([{**slots, **row, **stamp}])
                                         summary.ran += 1
                                 summary.failed += row.get("status") == "failed"
                                 if bar is not None:

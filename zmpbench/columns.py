@@ -90,6 +90,7 @@ COLUMNS: dict[str, str] = {
     "peak_rss_mb": "float64",
     "wall_ms": "float64",
     "slots": "Int64",
+    "own_core": "boolean",
 }
 for _prefix in ("zmp", "zmp_realized", "zmp_claimed", "com"):
     for _axis in ("x", "y"):

@@ -7,9 +7,13 @@ scenarios' references and exact solutions and imported the generators' packages 
 (:func:`prewarm`), so no child repeats that work; a job marked ``fresh_process`` (memory
 experiments) runs in a fresh interpreter instead, whose peak memory is that of the run
 and what it imports. Both kinds share the ``n_jobs`` slots of :class:`LocalExecutor`.
-Executors yield rows as they finish, in completion order, each with the job's wall time
-as the parent saw it (``wall_ms``: process start-up included); the caller writes each one
-at once.
+A job marked ``exclusive`` (timing experiments) runs one at a time, pinned to a core of
+its own while the other jobs run beside it on the other cores (:func:`core_split`; none
+of them on an SMT sibling of its core), or, where the machine has no such pair of cores,
+alone after the others. Executors yield rows as they finish, in completion order, each
+with the job's wall time as the parent saw it (``wall_ms``: process start-up included),
+how many jobs the executor ran at once (``slots``) and whether a timed job had a core of
+its own beside others (``own_core``); the caller writes each one at once.
 
 This module, and what it imports to run a job, imports neither matplotlib nor pandas.
 """
@@ -42,8 +46,8 @@ class _ForkedRun:
     """One job in a child made with os.fork (allowed inside daemonic Dask workers, where
     multiprocessing refuses to start children); the row comes back pickled over a pipe."""
 
-    def __init__(self, job: Job) -> None:
-        self.job = job
+    def __init__(self, job: Job, cpus: set[int] | None = None) -> None:
+        self.job, self.cpus = job, cpus
         self.start = time.monotonic()
         read_fd, write_fd = os.pipe()
         # Ctrl-C and SIGTERM wait until the fork is over: arriving inside os.fork, their
@@ -58,6 +62,8 @@ class _ForkedRun:
             signal.pthread_sigmask(signal.SIG_SETMASK, mask)
             try:
                 os.close(read_fd)
+                if cpus:
+                    os.sched_setaffinity(0, cpus)
                 try:
                     row = evaluate(job)
                 except BaseException as exc:  # evaluate does not raise; guard the pipe
@@ -107,12 +113,12 @@ class _FreshRun:
     """One job in a fresh interpreter (``python -m zmpbench.executors``): the pickled job
     on its stdin, the pickled row, with its peak memory, on its stdout."""
 
-    def __init__(self, job: Job) -> None:
+    def __init__(self, job: Job, cpus: set[int] | None = None) -> None:
         import subprocess
         import sys
         import tempfile
 
-        self.job = job
+        self.job, self.cpus = job, cpus
         self.start = time.monotonic()
         self.stderr = tempfile.TemporaryFile()  # a pipe could fill up and block the child
         self.proc = subprocess.Popen(
@@ -128,6 +134,8 @@ class _FreshRun:
         except BrokenPipeError:  # died at start: collect() reports how
             pass
         self.fd = self.proc.stdout.fileno()
+        if cpus:  # before its imports are over: start-up takes far longer than this
+            os.sched_setaffinity(self.proc.pid, cpus)
 
     def fileno(self) -> int:
         return self.fd
@@ -164,7 +172,9 @@ def _timed(row: dict[str, Any], start: float) -> dict[str, Any]:
 class LocalExecutor:
     """Up to ``n_jobs`` child processes at a time (forked, or fresh interpreters for jobs
     marked ``fresh_process``), each killed after ``timeout_s``. Jobs start in the order
-    given; ``fresh_all`` runs every job in a fresh interpreter."""
+    given, those marked ``exclusive`` one at a time on a core of their own beside the
+    others (see the module docstring); ``fresh_all`` runs every job in a fresh
+    interpreter."""
 
     def __init__(
         self, n_jobs: int = 1, timeout_s: float = DEFAULT_TIMEOUT_S, fresh_all: bool = False
@@ -179,31 +189,99 @@ class LocalExecutor:
 
     def _map(self, pending: list[Job]) -> Generator[dict[str, Any], None, None]:
         prewarm([j for j in pending if not (self.fresh_all or j.fresh_process)])
-        pending.reverse()
+        timed = [j for j in reversed(pending) if j.exclusive]
+        rest = [j for j in reversed(pending) if not j.exclusive]
+        split = core_split() if timed and rest and self.n_jobs > 1 else None
         running: list[_ForkedRun | _FreshRun] = []
+        parent_cpus = os.sched_getaffinity(0) if split else None
         try:
-            while pending or running:
-                while pending and len(running) < self.n_jobs:
-                    job = pending.pop()
-                    fresh = self.fresh_all or job.fresh_process
-                    running.append(_FreshRun(job) if fresh else _ForkedRun(job))
+            if split:  # the parent too stays off the timed core while timed jobs remain
+                os.sched_setaffinity(0, split[1])
+            while timed or rest or running:
+                timing = any(r.job.exclusive for r in running)
+                if timed and not timing and (split or not (rest or running)):
+                    running.append(self._start(timed.pop(), split[0] if split else None))
+                    timing = True
+                beside = split is not None and bool(timed or timing)
+                if parent_cpus is not None and not beside:  # the timed jobs are over
+                    os.sched_setaffinity(0, parent_cpus)
+                    parent_cpus = None
+                # beside a timed job, the other slots; without a split, none
+                free = (
+                    self.n_jobs - (1 if beside else 0) - sum(not r.job.exclusive for r in running)
+                )
+                while rest and free > 0 and not (timing and not split):
+                    running.append(self._start(rest.pop(), split[1] if beside else None))
+                    free -= 1
                 deadline = min(r.start for r in running) + self.timeout_s
                 for run in wait(running, timeout=max(0.0, deadline - time.monotonic())):
                     running.remove(run)
-                    yield run.collect()
+                    yield self._annotated(run, run.collect(), split)
                 now = time.monotonic()
                 for run in [r for r in running if now - r.start >= self.timeout_s]:
                     running.remove(run)
                     run.kill()
-                    yield failed_row(run.job, f"timed out after {self.timeout_s:g} s (--timeout)")
+                    failed = failed_row(
+                        run.job, f"timed out after {self.timeout_s:g} s (--timeout)"
+                    )
+                    yield self._annotated(run, failed, split)
         finally:  # interrupted: stop the children still running
             for run in running:
                 run.kill()
+            if parent_cpus is not None:
+                os.sched_setaffinity(0, parent_cpus)
+
+    def _start(self, job: Job, cpus: set[int] | None) -> _ForkedRun | _FreshRun:
+        fresh = self.fresh_all or job.fresh_process
+        return _FreshRun(job, cpus) if fresh else _ForkedRun(job, cpus)
+
+    def _annotated(self, run, row: dict[str, Any], split) -> dict[str, Any]:
+        """``row`` with how many jobs ran at once (one for a timed job without a core of
+        its own) and whether it was a timed job on a core of its own beside others."""
+        own = run.job.exclusive and split is not None
+        row["slots"] = self.n_jobs if own or not run.job.exclusive else 1
+        row["own_core"] = True if own else None
+        return row
+
+
+def core_split() -> tuple[set[int], set[int]] | None:
+    """A core for timed jobs and the CPUs other jobs may use beside it: this process's
+    CPUs but the timed one and its SMT siblings (hyperthreads, which share its core's
+    execution units); None where none is left (one CPU, or two threads of one core) or
+    the platform cannot pin processes (not Linux): timed jobs then run alone."""
+    if not hasattr(os, "sched_getaffinity"):
+        return None
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        return None
+    timed = cpus[-1]
+    others = set(cpus) - siblings(timed) - {timed}
+    return ({timed}, others) if others else None
+
+
+def siblings(cpu: int) -> set[int]:
+    """The CPUs that share a physical core with ``cpu`` (itself included), from the
+    kernel's topology ({cpu} where it says nothing)."""
+    path = f"/sys/devices/system/cpu/cpu{cpu}/topology/thread_siblings_list"
+    try:
+        with open(path) as fh:
+            text = fh.read().strip()
+    except OSError:
+        return {cpu}
+    out: set[int] = set()
+    for part in filter(None, text.split(",")):
+        lo, _, hi = part.partition("-")
+        out.update(range(int(lo), int(hi or lo) + 1))
+    return out or {cpu}
 
 
 def evaluate_with_timeout(job: Job, timeout_s: float = DEFAULT_TIMEOUT_S) -> dict[str, Any]:
-    """Evaluate one job in a forked child, killed after ``timeout_s`` (a Dask task)."""
-    return next(LocalExecutor(1, timeout_s).map_unordered([job]))
+    """Evaluate one job in a forked child, killed after ``timeout_s`` (a Dask task): the
+    row says nothing of slots, which are the cluster's."""
+    row = next(LocalExecutor(1, timeout_s).map_unordered([job]))
+    row.pop("slots", None)
+    row.pop("own_core", None)
+    return row
 
 
 class DaskExecutor:

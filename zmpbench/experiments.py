@@ -8,7 +8,7 @@ and the ``[report]`` table. An experiment file, in short::
     order = 30                     # position in REPORT.md
     scenarios = ["straight:ramped", "straight:stepped"]   # or ["*"]: every scenario
     # "file:plans/walk.toml[:stepped]": a footstep plan file, relative to this one
-    exclusive = true               # run these one at a time, alone (timing experiments)
+    exclusive = true               # one at a time, on a core of their own (timing)
     repeats = 5                    # run each job 5 times, times as medians and IQRs
                                    # (default 1; --quick: 1; the key does not include it)
     fresh_process = true           # each run in a fresh interpreter, peak memory recorded
@@ -407,6 +407,7 @@ def load_experiment(
                             loop=mode,
                             k_xi=float(k_xi),
                             fresh_process=experiment.fresh_process,
+                            exclusive=experiment.exclusive,
                             physics=physics,
                             push=push,
                         )

@@ -171,7 +171,13 @@ def wall_time_blocks(ctx: SectionContext) -> list[Block]:
             "Wall time per experiment in the runs that measured this report: each run's "
             "wall time from its process's start to its row back (start-up, the run, its "
             "repeats and metrics), summed, and divided by the runs that ran at once beside "
-            "it (its share of the elapsed time); largest share first.",
+            "it (its share of the elapsed time); largest share first"
+            + (
+                ". (own core): runs that measure time, one at a time on a core of their own "
+                "while the others ran on the other cores (docs/experiments.md#timed-runs)."
+                if table["at once"].str.contains("own core").any()
+                else "."
+            ),
             table,
         ),
     ]
@@ -292,7 +298,8 @@ def wall_times(rows: pd.DataFrame) -> pd.DataFrame:
     """Wall time per experiment in the runs that measured ``rows`` (those that measured
     something: skipped rows ran nothing), from each row's ``wall_ms`` (its process start to
     its row back in the parent: start-up, the run, its repeats, metrics) and ``slots`` (how
-    many runs ran at once in its batch). One line per experiment, the largest share
+    many runs ran at once in its batch; ``own_core``: a timed run on a core of its own
+    beside them). One line per experiment, the largest share
     first, and a total line :data:`ALL_EXPERIMENTS`: runs, how many ran at once,
     the runs' wall time summed [s], that sum divided by the runs at once (the experiment's
     share of the run's elapsed time) [s] and the longest run [s]. Rows that predate the
@@ -303,7 +310,10 @@ def wall_times(rows: pd.DataFrame) -> pd.DataFrame:
         rows = rows[rows["measured_in"].isna()]
     wall_s = pd.to_numeric(rows.get("wall_ms"), errors="coerce") / 1e3
     slots = pd.to_numeric(rows.get("slots"), errors="coerce")
-    frame = pd.DataFrame({"experiment": rows["experiment"], "wall_s": wall_s, "slots": slots})
+    own = rows["own_core"].fillna(False).astype(bool) if "own_core" in rows else False
+    frame = pd.DataFrame(
+        {"experiment": rows["experiment"], "wall_s": wall_s, "slots": slots, "own": own}
+    )
     frame["share_s"] = frame["wall_s"] / frame["slots"].fillna(1)
     share = frame.groupby("experiment")["share_s"].sum()
     names = sorted(share.index, key=lambda n: (-share[n], n))
@@ -313,6 +323,8 @@ def wall_times(rows: pd.DataFrame) -> pd.DataFrame:
     ]:
         timed = part["wall_s"].notna()
         at_once = sorted({int(s) for s in part["slots"].dropna()})
+        if name != ALL_EXPERIMENTS and part["own"].any():  # timed: on a core of their own
+            at_once = [f"{a} (own core)" if a > 1 else a for a in at_once]
         lines.append(
             {
                 "experiment": name,
