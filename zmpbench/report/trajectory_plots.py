@@ -197,7 +197,7 @@ def errors_against_time(
     n = len(runs)
     fig, axes = plt.subplots(
         n, len(quantities) * len(spans), figsize=(5.2 * len(quantities) * len(spans), 1.5 * n + 1),
-        sharey="col", squeeze=False,
+        sharex="col", sharey="col", squeeze=False,
     )  # fmt: skip
     for i, (label, data) in enumerate(runs):
         t = data["t"]
