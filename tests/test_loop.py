@@ -375,3 +375,34 @@ def test_feedback_rows_share_the_undisturbed_loop_of_their_walk(ramped, monkeypa
         )  # fmt: skip
         dev = np.linalg.norm(traj.com[:, 0] - traj.undisturbed_com, axis=1).max()
         assert row["com_deviation_max_m"] == pytest.approx(dev, rel=1e-12, abs=1e-15)
+
+
+@pytest.mark.parametrize("loop", ["open", "stabilizer", "feedback"])
+def test_the_drivers_own_time_is_what_the_run_spent_besides_set_up_and_calls(ramped, loop):
+    """driver_s: positive, and with the set-up and the generator's calls no more than the
+    whole run; in stabilizer mode the pattern's open-loop driver time and the loop's; its
+    per-tick column is the mean over the ticks."""
+    import time
+
+    from zmpbench.metrics import timing_metrics
+
+    t0 = time.perf_counter()
+    traj = run_loop(make("kajita-preview"), ramped, loop=loop)
+    wall = time.perf_counter() - t0
+    assert traj.ok and traj.driver_s > 0
+    assert traj.driver_s + traj.setup_s + traj.step_s.sum() <= wall
+    if loop == "stabilizer":
+        pattern = run(make("kajita-preview"), ramped)
+        assert traj.driver_s > traj.loop_s.sum()
+        assert pattern.driver_s > 0
+    us = timing_metrics(traj, ramped.n * 0.005)["driver_us_mean"]
+    assert us == pytest.approx(traj.driver_s / ramped.n * 1e6, rel=1e-12)
+
+
+def test_a_closed_loop_job_with_repeats_gives_the_median_of_its_runs_times():
+    job = Job("t", "straight-v1:ramped", "kajita-preview", loop="feedback", repeats=3)
+    row = evaluate(job)
+    assert row["status"] == "ok" and row["repeats"] == 3
+    assert "determinism" not in json.dumps(row.get("extras") or {})
+    assert row["plant_us_median"] > 0 and row["driver_us_mean"] > 0
+    assert row["step_us_iqr"] >= 0 and row["compute_ms_iqr"] >= 0

@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
@@ -150,20 +151,29 @@ def failed_row(job: Job, message: str) -> dict[str, Any]:
     return {**base_row(job), "status": "failed", "error": message}
 
 
-def repeat_runs(job: Job, reference: Reference, first: Trajectory) -> dict[str, Any]:
+def repeat_runs(
+    job: Job,
+    reference: Reference,
+    first: Trajectory,
+    again: Callable[[], Trajectory] | None = None,
+) -> dict[str, Any]:
     """Run ``job`` ``job.repeats - 1`` more times, a fresh generator on the same reference
-    each time, and return the time columns over all its runs (median of each run's value,
-    IQRs: :func:`zmpbench.metrics.repeated_timing`) and the run's extras.
+    each time (``again``: a closed loop's run; default the open loop's), and return the
+    time columns over all its runs (median of each run's value, IQRs:
+    :func:`zmpbench.metrics.repeated_timing`) and the run's extras.
 
     Every repeat must reproduce the first run's trajectory bit for bit; one that does not,
     or fails, is a determinism failure, recorded in ``extras["determinism"]`` (the other
     metrics are the first run's).
     """
-    duration_s = reference.n * job.model.dt_s
+    duration_s = len(first.step_s if first.step_s is not None else first.t) * job.model.dt_s
+    if again is None:
+        design = job.design_model or job.model
+        again = lambda: run(make(job.generator, **job.params), reference, design)  # noqa: E731
     times = [timing_metrics(first, duration_s)]
     problems: list[str] = []
     for i in range(1, job.repeats):
-        traj = run(make(job.generator, **job.params), reference, job.design_model or job.model)
+        traj = again()
         if not traj.ok:
             problems.append(f"repeat {i}: {traj.status}: {traj.error}")
             continue
@@ -284,6 +294,13 @@ def _evaluate_closed(
         try:
             omega = Lipm.of(design, disturbances.height_m).omega
             row.update(closed_loop_metrics(traj, reference, design, omega, exact_states))
+            if job.repeats > 1 and row["status"] == "ok":
+
+                def again() -> Trajectory:
+                    fresh = make(job.generator, **job.params)
+                    return run_loop(fresh, reference, design, job.loop, disturbances, job.k_xi)
+
+                row.update(repeat_runs(job, reference, traj, again))
         except Exception as exc:  # a metric failing on odd output is the generator's fault
             row.update(status="failed", error=f"metrics: {type(exc).__name__}: {exc}")
         if job.trajectory_dir is not None:

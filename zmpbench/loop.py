@@ -153,11 +153,14 @@ def stabilize(
     start : a saved loop state to resume from (:func:`loop_state_at`), skipping the ticks
     before it (a bisection over kicks shares the undisturbed ticks before the kick).
     """
+    t0 = time.perf_counter()
     law = DcmLaw(pattern.com, model.omega, model.omega2, 1.0 + k_xi / model.omega)
     plant = Lipm.of(model, disturbances.height_m)
     record, _ = close_loop(reference, plant, pattern.com[0], law, disturbances, seed, start)
     fields = {f: getattr(pattern, f) for f in Trajectory.__dataclass_fields__}
     fields.update(_series(record, reference.n, pattern.com), loop="stabilizer")
+    # the loop over the pattern's driver: the law's set-up, the ticks and their series
+    fields["driver_s"] = (pattern.driver_s or 0.0) + time.perf_counter() - t0
     out = ClosedLoopTrajectory(**fields, disturbances=disturbances)
     if compare and disturbances:  # undisturbed: no disturbance, the design model's plant
         calm = Lipm.of(model)
@@ -218,16 +221,19 @@ def _feedback(
             step_ns[k] = clock() - t
             return zmp, plan  # checked by the loop
 
+        start = clock()
         plant = Lipm.of(model, disturbances.height_m)
         projector = projector_for(reference, generator)  # a generator's own feet, if any
         record, _ = close_loop(
             reference, plant, reference.x0, controller, disturbances, seed, projector=projector
         )
         series = _series(record, reference.n)
+        driver_ns = clock() - start - step_ns.sum()  # the loop and the controller's inputs
         state.com = series.pop("com")
         state.step_s = step_ns[: record.ticks] * 1e-9
         state.claimed = series["zmp_cmd"]
         state.fields = {"loop": "feedback", **series, "disturbances": disturbances}
+        state.fields["driver_s"] = driver_ns * 1e-9
 
     return isolated(generator, reference, model, drive, ClosedLoopTrajectory)
 

@@ -32,14 +32,15 @@ class DcmLaw:
 
     @functools.cached_property
     def ticks(self) -> list:
-        """Per tick, Python floats (computed once per law: a bisection runs many loops on
-        one): p_plan (x, y), xi_plan (x, y) and the square c_plan -/+ FALL_M / 2 (x_lo,
-        x_hi, y_lo, y_hi), inside which the CoM cannot have fallen (no 2-D norm to take)."""
+        """Per tick, a list of Python floats (computed once per law: a bisection runs many
+        loops on one): p_plan (x, y), xi_plan (x, y) and the square c_plan -/+ FALL_M / 2
+        (x_lo, x_hi, y_lo, y_hi), inside which the CoM cannot have fallen (no 2-D norm to
+        take). Lists as ``tolist`` gives them: unpacked like tuples, and not converted."""
         c, v, a = self.plan[:, 0], self.plan[:, 1], self.plan[:, 2]
         half = 0.5 * FALL_M
         columns = (c - a / self.w2, c + v / self.w, c[:, :1] - half, c[:, :1] + half)
         columns += (c[:, 1:] - half, c[:, 1:] + half)
-        return list(map(tuple, np.column_stack(columns).tolist()))
+        return np.column_stack(columns).tolist()
 
     @functools.cached_property
     def c_plan(self) -> list:

@@ -45,6 +45,8 @@ PER_RUN_TIMES = (
     "step_us_median",
     "step_us_p99",
     "step_us_max",
+    "driver_us_mean",
+    "plant_us_median",
 )
 #: time columns whose spread over repeats is kept, as ``<name>_iqr``
 SPREAD_TIMES = ("step_us_median", "compute_ms")
@@ -79,7 +81,9 @@ def effort_metrics(model: CartTable, c: np.ndarray) -> dict[str, float]:
 
 
 def timing_metrics(traj: Trajectory, duration_s: float) -> dict[str, float]:
-    """The time columns of one run (:data:`PER_RUN_TIMES`; no per-tick ones offline).
+    """The time columns of one run (:data:`PER_RUN_TIMES`; no per-tick ones offline):
+    ``driver_us_mean`` is the driver's own time per tick (``Trajectory.driver_s``, the
+    runner's or the closed loop's besides the generator's calls), the mean over the ticks.
 
     duration_s : simulated time [s] the run covers (n ticks of T), for compute_ms_per_s.
     """
@@ -93,6 +97,12 @@ def timing_metrics(traj: Trajectory, duration_s: float) -> dict[str, float]:
     else:
         out["compute_ms"] = float(traj.setup_s * 1e3)
     out["compute_ms_per_s"] = out["compute_ms"] / duration_s
+    ticks = getattr(traj, "ticks", None) or (0 if traj.step_s is None else len(traj.step_s))
+    if traj.driver_s is not None and ticks:  # the driver's own time, per tick integrated
+        out["driver_us_mean"] = float(traj.driver_s / ticks * 1e6)
+    loop_s = getattr(traj, "loop_s", None)
+    if loop_s is not None and len(loop_s):  # the closed loop's own time per tick
+        out["plant_us_median"] = float(np.median(loop_s) * 1e6)
     return out
 
 
@@ -248,8 +258,6 @@ def closed_loop_metrics(
         out.update(chosen_violation(traj, reference, applied, index))
         dcm = traj.com[:m, 0] + traj.com[:m, 1] / omega
         out["dcm_outside_max_m"] = float(support_violation(reference, dcm, index).max())
-    if traj.loop_s is not None and len(traj.loop_s):
-        out["plant_us_median"] = float(np.median(traj.loop_s) * 1e6)
     if traj.undisturbed_com is not None and m:
         dev = np.linalg.norm(traj.com[:m, 0] - traj.undisturbed_com[:m], axis=1)
         out["com_deviation_max_m"] = float(dev.max())

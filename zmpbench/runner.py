@@ -280,7 +280,8 @@ def _open_loop(state: RunState, t0: float) -> None:
         state.setup_s = time.perf_counter() - t0
         state.preview = int(generator.preview(state.model))
         ticks = OnlineTicks(generator, state.name, reference, state.preview)
-        state.step_s, state.claimed = _run_online(generator, ticks, state.com)
+        state.step_s, state.claimed, driver_s = _run_online(generator, ticks, state.com)
+        state.fields["driver_s"] = driver_s
     else:
         raise GeneratorFailure(f"{type(generator).__name__} is neither online nor offline")
 
@@ -378,7 +379,9 @@ def check_tick(k: int, state: object) -> None:
 
 def _run_online(
     generator: OnlineGenerator, ticks: OnlineTicks, com: np.ndarray
-) -> tuple[np.ndarray, np.ndarray | None]:
+) -> tuple[np.ndarray, np.ndarray | None, float]:
+    """The ticks: (each call's time [s], the claimed ZMPs or None, the loop's own time
+    besides the calls [s], read from one clock reading either side of the loop)."""
     n = ticks.reference.n
     step_s = np.empty(n)
     claimed = np.full((n, 2), np.nan)
@@ -389,6 +392,8 @@ def _run_online(
     step = generator.step
     window_at, inputs_at = ticks.window, ticks.inputs
     plain = not ticks.receives
+    ndarray = np.ndarray
+    start = clock()
     for k in range(n):
         window = window_at(k)
         if plain:
@@ -400,14 +405,16 @@ def _run_online(
             t0 = clock()
             state, zmp = step(window, **inputs)
             step_s[k] = clock() - t0
-        check_tick(k, state)
+        if type(state) is not ndarray or state.shape != (3, 2):  # the usual answer: no call
+            check_tick(k, state)
         com[k] = state
         if zmp is None:
             has_claim = False
         else:
             claimed[k] = zmp
+    driver_s = (clock() - start - step_s.sum()) * 1e-9
     step_s *= 1e-9
     if not np.all(np.isfinite(com)):
         bad = int(np.argwhere(~np.isfinite(com))[0, 0])
         raise GeneratorFailure(f"CoM state is not finite from tick {bad} on")
-    return step_s, (claimed if has_claim else None)
+    return step_s, (claimed if has_claim else None), driver_s

@@ -54,6 +54,10 @@ class Trajectory:
     extras : method-specific data (solver statuses, warnings, ...), JSON-serialisable.
     import_s : time [s] of the first import in this process of the generator's optional
         packages (``import_dependencies``, timed apart from ``setup_s``); NaN if not reached.
+    driver_s : the driver's own time over the ticks [s], everything but the generator's
+        calls: the open-loop runner's tick loop (each tick's window, inputs, checks and
+        stores), the closed loop's (its pattern's, then the plant, projection, stabilizer,
+        measured state and checks); None offline (no ticks) or where not measured.
     """
 
     generator: str
@@ -69,6 +73,7 @@ class Trajectory:
     error: str = ""
     extras: dict[str, Any] = field(default_factory=dict)
     import_s: float = float("nan")
+    driver_s: float | None = None
 
     @property
     def ok(self) -> bool:

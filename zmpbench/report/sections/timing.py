@@ -111,23 +111,32 @@ def build(rows: pd.DataFrame, ctx: SectionContext, spec: ReportSpec) -> list[Blo
 
 
 def closed_loop_cost(closed: pd.DataFrame, opened: pd.DataFrame) -> pd.DataFrame:
-    """Per generator and loop mode of the closed-loop rows: the loop's own time per tick
-    (plant, projection and stabilizer: ``plant_us_median``) and the generator's per tick
-    (``step_us_median``: in stabilizer mode its open-loop pattern's; in feedback mode its
-    call on the measured state), with the same generator's open-loop per tick at the same
-    preview beside them; medians over the scenarios [us]."""
+    """Per generator and loop mode of the closed-loop rows, medians over the scenarios
+    [us]: the loop's own time per tick (plant, projection, and the stabilizer's law or
+    the measured state and the answer's checks: ``plant_us_median``), the generator's per
+    tick (``step_us_median``: in stabilizer mode its open-loop pattern's; in feedback mode
+    its call on the measured state) beside the same generator's open-loop per tick at the
+    same preview, and what the closed loop adds per tick over that open-loop run: the
+    driver's time outside the generator's calls (``driver_us_mean``) less the open-loop
+    runner's (none for an offline generator, whose open-loop run has no ticks)."""
     cost = closed.groupby(["generator", "loop", "preview_s"], dropna=False).agg(
-        loop_us=("plant_us_median", "median"), generator_us=("step_us_median", "median")
+        loop_us=("plant_us_median", "median"),
+        generator_us=("step_us_median", "median"),
+        driver_us=("driver_us_mean", "median"),
     )
-    base = opened.groupby(["generator", "preview_s"], dropna=False)["step_us_median"].median()
+    by = opened.groupby(["generator", "preview_s"], dropna=False)
+    base = by["step_us_median"].median()
+    driver = by["driver_us_mean"].median().fillna(0.0)  # offline: no ticks, no driver time
     cost = cost.reset_index()
     keys = list(zip(cost["generator"], cost["preview_s"], strict=True))
     cost["open_loop_us"] = [base.get(key, np.nan) for key in keys]
-    return cost.rename(
+    cost["added_us"] = cost["driver_us"] - [driver.get(key, np.nan) for key in keys]
+    return cost.drop(columns="driver_us").rename(
         columns={
             "loop_us": "loop per tick [us]",
             "generator_us": "generator per tick [us]",
             "open_loop_us": "open loop per tick [us]",
+            "added_us": "added per tick [us]",
         }
     )
 
@@ -138,18 +147,30 @@ def closed_loop_blocks(closed: pd.DataFrame, opened: pd.DataFrame) -> list[Block
         return []
     cost = closed_loop_cost(closed, opened)
     loop_us = cost["loop per tick [us]"].dropna()
+    added = cost.dropna(subset=["added per tick [us]"])
     text = (
-        f"The closed loop adds {loop_us.min():.2g} to {loop_us.max():.2g} us per tick to the "
-        "open-loop run: the plant's exact integration, the projection of the command onto "
-        "the support polygon and, in stabilizer mode, the DCM law (in feedback mode the "
-        "measured state handed to the generator and its answer checked), timed without "
-        "the generator's call."
+        f"The loop's own time is {loop_us.min():.2g} to {loop_us.max():.2g} us per tick: the "
+        "plant's exact integration, the projection of the command onto the support polygon "
+        "and, in stabilizer mode, the DCM law (in feedback mode the measured state handed "
+        "to the generator and its answer checked), timed without the generator's call."
     )
+    if len(added):
+        parts = ", ".join(
+            f"{r['added per tick [us]']:.2g} us ({r['generator']}, {r['loop']})"
+            for _, r in added.iterrows()
+        )
+        text += (
+            f" Over the open-loop run of the same generator, the closed loop adds {parts}: "
+            "the time per tick outside the generator's calls, against the open-loop "
+            "runner's, which reads each tick's window and inputs and checks and stores each "
+            "answer (in stabilizer mode the pattern's open-loop run is part of the closed "
+            "one; in feedback mode the loop's checks replace the runner's)."
+        )
     return [
         Table(
             "Closed loop: the loop's own time per tick (plant, projection, stabilizer) beside "
-            "the generator's, and the same generator's per tick in open loop; medians over "
-            "the scenarios.",
+            "the generator's, the same generator's per tick in open loop, and the time per "
+            "tick the closed loop adds over that open-loop run; medians over the scenarios.",
             cost.round(3),
         ),
         Text(text),
