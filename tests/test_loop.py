@@ -24,7 +24,7 @@ from zmpbench.loop import (
     survived,
 )
 from zmpbench.plans import build_reference
-from zmpbench.runner import run
+from zmpbench.runner import model_for, run
 from zmpbench.scenarios import get_scenario, scenario_disturbances, straight_steps
 
 
@@ -391,10 +391,11 @@ def test_the_drivers_own_time_is_what_the_run_spent_besides_set_up_and_calls(ram
     wall = time.perf_counter() - t0
     assert traj.ok and traj.driver_s > 0
     assert traj.driver_s + traj.setup_s + traj.step_s.sum() <= wall
-    if loop == "stabilizer":
+    if loop == "stabilizer":  # the pattern's driver, then the loop's whole time
         pattern = run(make("kajita-preview"), ramped)
-        assert traj.driver_s > traj.loop_s.sum()
-        assert pattern.driver_s > 0
+        again = stabilize(pattern, ramped, model_for(ramped, None), Disturbances())
+        assert again.driver_s == pytest.approx(pattern.driver_s + again.added_s, rel=1e-12)
+        assert again.added_s > again.loop_s.sum() > 0
     us = timing_metrics(traj, ramped.n * 0.005)["driver_us_mean"]
     assert us == pytest.approx(traj.driver_s / ramped.n * 1e6, rel=1e-12)
 
@@ -406,3 +407,7 @@ def test_a_closed_loop_job_with_repeats_gives_the_median_of_its_runs_times():
     assert "determinism" not in json.dumps(row.get("extras") or {})
     assert row["plant_us_median"] > 0 and row["driver_us_mean"] > 0
     assert row["step_us_iqr"] >= 0 and row["compute_ms_iqr"] >= 0
+    # paired with an open-loop run right after each: the feedback loop's cost over it
+    assert np.isfinite(row["added_us_mean"]) and row["added_us_mean"] < row["driver_us_mean"]
+    single = evaluate(replace(job, repeats=1))  # a run not timed: no pairing
+    assert single["status"] == "ok" and "added_us_mean" not in single

@@ -180,20 +180,19 @@ def test_the_timing_section_says_mean_of_two_and_flags_the_noise(tmp_path):
 
 def test_the_timing_section_sets_the_closed_loop_cost_beside_the_open_loop(tmp_path):
     """Closed-loop rows stay out of the open-loop tables and get the loop's own cost per
-    tick beside the same generator's open-loop per tick, and what they add over that run:
-    their driver's time per tick less the open-loop runner's (an offline generator's open
-    loop has none)."""
+    tick beside the same generator's open-loop per tick, and what each adds over the
+    open-loop run (its rows' ``added_us_mean``, medians over the scenarios)."""
     common = {"params": "{}", "compute_ms": 5.0, "setup_ms": 1.0, "com_max_m": 0.001}
     runs = [
-        {"generator": "a", "scenario": "s1", "step_us_median": 2.0, "loop": "open",
-         "driver_us_mean": 1.0, **common},
+        {"generator": "a", "scenario": "s1", "step_us_median": 2.0, "loop": "open", **common},
         {"generator": "a", "scenario": "s1", "step_us_median": 2.0, "loop": "stabilizer",
-         "plant_us_median": 1.5, "driver_us_mean": 2.7, **common},
+         "plant_us_median": 1.5, "added_us_mean": 1.7, **common},
+        {"generator": "a", "scenario": "s2", "step_us_median": 2.0, "loop": "stabilizer",
+         "plant_us_median": 1.5, "added_us_mean": 1.9, **common},
         {"generator": "a", "scenario": "s1", "step_us_median": 2.5, "loop": "feedback",
-         "plant_us_median": 3.0, "driver_us_mean": 3.4, **common},
-        {"generator": "b", "scenario": "s1", "loop": "open", **common},
+         "plant_us_median": 3.0, "added_us_mean": 2.4, **common},
         {"generator": "b", "scenario": "s1", "loop": "stabilizer", "plant_us_median": 0.9,
-         "driver_us_mean": 1.1, **common},
+         **common},
     ]  # fmt: skip
     rows = rows_of(*runs, experiment="tm")
     ctx = SectionContext("tm", "t", "d", tmp_path)
@@ -203,14 +202,14 @@ def test_the_timing_section_sets_the_closed_loop_cost_beside_the_open_loop(tmp_p
     assert cost.loc[("a", "stabilizer"), "loop per tick [us]"] == pytest.approx(1.5)
     assert cost.loc[("a", "feedback"), "generator per tick [us]"] == pytest.approx(2.5)
     assert (cost.loc["a", "open loop per tick [us]"] == 2.0).all()
-    assert cost.loc[("a", "stabilizer"), "added per tick [us]"] == pytest.approx(1.7)
+    assert cost.loc[("a", "stabilizer"), "added per tick [us]"] == pytest.approx(1.8)
     assert cost.loc[("a", "feedback"), "added per tick [us]"] == pytest.approx(2.4)
-    assert cost.loc[("b", "stabilizer"), "added per tick [us]"] == pytest.approx(1.1)
+    assert np.isnan(cost.loc[("b", "stabilizer"), "added per tick [us]"])
     compute = next(b.frame for b in blocks if "Compute per generator" in getattr(b, "title", ""))
-    assert len(compute) == 2  # the open-loop rows alone
+    assert len(compute) == 1  # the open-loop row alone
     text = " ".join(getattr(b, "text", "") for b in blocks)
     assert "own time is 0.9 to 3 us per tick" in text
-    assert "adds 2.4 us (a, feedback), 1.7 us (a, stabilizer), 1.1 us (b, stabilizer)" in text
+    assert "adds 2.4 us (a, feedback), 1.8 us (a, stabilizer):" in text
 
 
 def test_the_timing_section_lists_every_experiments_wall_time_when_rows_record_it(tmp_path):

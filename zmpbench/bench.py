@@ -293,12 +293,15 @@ def _evaluate_closed(
     if traj.ok:
         try:
             omega = Lipm.of(design, disturbances.height_m).omega
+            if job.repeats > 1:  # timed: feedback runs paired with open-loop ones
+                paired_with_open_loop(job, traj, reference, design)
             row.update(closed_loop_metrics(traj, reference, design, omega, exact_states))
             if job.repeats > 1 and row["status"] == "ok":
 
                 def again() -> Trajectory:
                     fresh = make(job.generator, **job.params)
-                    return run_loop(fresh, reference, design, job.loop, disturbances, job.k_xi)
+                    out = run_loop(fresh, reference, design, job.loop, disturbances, job.k_xi)
+                    return paired_with_open_loop(job, out, reference, design)
 
                 row.update(repeat_runs(job, reference, traj, again))
         except Exception as exc:  # a metric failing on odd output is the generator's fault
@@ -308,6 +311,18 @@ def _evaluate_closed(
             series["zmp_applied"] = traj.zmp_applied
             row["trajectory_file"] = save_run_trajectory(traj, reference, job, series)
     return row
+
+
+def paired_with_open_loop(job: Job, traj: Any, reference: Reference, design: CartTable) -> Any:
+    """A feedback-mode ``traj`` with ``added_s``: its driver's time less that of an
+    open-loop run of the same generator made right after it (over as many ticks), so that
+    what the loop adds is measured in one process at one time, not as the difference of
+    two jobs' rows. Stabilizer mode measures it directly (its pattern is that run)."""
+    if job.loop == "feedback" and traj.ok and traj.driver_s is not None:
+        opened = run(make(job.generator, **job.params), reference, design)
+        if opened.ok and opened.driver_s is not None:
+            traj.added_s = traj.driver_s - opened.driver_s * traj.ticks / reference.n
+    return traj
 
 
 def undisturbed_feedback(job: Job, reference: Reference, design: CartTable) -> np.ndarray | None:

@@ -62,7 +62,9 @@ class ClosedLoopTrajectory(Trajectory):
     saturated : (n,) whether the command was projected; fall_index : the tick of the fall
     or None; loop_s : (m,) the loop's own time per tick integrated [s];
     undisturbed_com : (n, 2) the CoM of the same loop without disturbances, or None (an
-    undisturbed run).
+    undisturbed run); added_s : what the loop adds to the open-loop run over the ticks
+    [s] (stabilizer mode: the loop's whole time, its pattern being that run; feedback
+    mode: set by a caller that paired the run with an open-loop one), or None.
     """
 
     loop: str = "stabilizer"
@@ -74,6 +76,7 @@ class ClosedLoopTrajectory(Trajectory):
     loop_s: np.ndarray | None = None
     undisturbed_com: np.ndarray | None = None
     disturbances: Disturbances = field(default_factory=Disturbances)
+    added_s: float | None = None
 
     @property
     def ticks(self) -> int:
@@ -160,7 +163,8 @@ def stabilize(
     fields = {f: getattr(pattern, f) for f in Trajectory.__dataclass_fields__}
     fields.update(_series(record, reference.n, pattern.com), loop="stabilizer")
     # the loop over the pattern's driver: the law's set-up, the ticks and their series
-    fields["driver_s"] = (pattern.driver_s or 0.0) + time.perf_counter() - t0
+    fields["added_s"] = time.perf_counter() - t0
+    fields["driver_s"] = (pattern.driver_s or 0.0) + fields["added_s"]
     out = ClosedLoopTrajectory(**fields, disturbances=disturbances)
     if compare and disturbances:  # undisturbed: no disturbance, the design model's plant
         calm = Lipm.of(model)

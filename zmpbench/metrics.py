@@ -46,6 +46,7 @@ PER_RUN_TIMES = (
     "step_us_p99",
     "step_us_max",
     "driver_us_mean",
+    "added_us_mean",
     "plant_us_median",
 )
 #: time columns whose spread over repeats is kept, as ``<name>_iqr``
@@ -83,7 +84,9 @@ def effort_metrics(model: CartTable, c: np.ndarray) -> dict[str, float]:
 def timing_metrics(traj: Trajectory, duration_s: float) -> dict[str, float]:
     """The time columns of one run (:data:`PER_RUN_TIMES`; no per-tick ones offline):
     ``driver_us_mean`` is the driver's own time per tick (``Trajectory.driver_s``, the
-    runner's or the closed loop's besides the generator's calls), the mean over the ticks.
+    runner's or the closed loop's besides the generator's calls), the mean over the ticks,
+    and ``added_us_mean`` what a closed loop adds per tick over the open-loop run
+    (``ClosedLoopTrajectory.added_s``) where known.
 
     duration_s : simulated time [s] the run covers (n ticks of T), for compute_ms_per_s.
     """
@@ -100,6 +103,9 @@ def timing_metrics(traj: Trajectory, duration_s: float) -> dict[str, float]:
     ticks = getattr(traj, "ticks", None) or (0 if traj.step_s is None else len(traj.step_s))
     if traj.driver_s is not None and ticks:  # the driver's own time, per tick integrated
         out["driver_us_mean"] = float(traj.driver_s / ticks * 1e6)
+    added_s = getattr(traj, "added_s", None)
+    if added_s is not None and ticks:  # what a closed loop adds over the open-loop run
+        out["added_us_mean"] = float(added_s / ticks * 1e6)
     loop_s = getattr(traj, "loop_s", None)
     if loop_s is not None and len(loop_s):  # the closed loop's own time per tick
         out["plant_us_median"] = float(np.median(loop_s) * 1e6)

@@ -116,22 +116,20 @@ def closed_loop_cost(closed: pd.DataFrame, opened: pd.DataFrame) -> pd.DataFrame
     the measured state and the answer's checks: ``plant_us_median``), the generator's per
     tick (``step_us_median``: in stabilizer mode its open-loop pattern's; in feedback mode
     its call on the measured state) beside the same generator's open-loop per tick at the
-    same preview, and what the closed loop adds per tick over that open-loop run: the
-    driver's time outside the generator's calls (``driver_us_mean``) less the open-loop
-    runner's (none for an offline generator, whose open-loop run has no ticks)."""
-    cost = closed.groupby(["generator", "loop", "preview_s"], dropna=False).agg(
-        loop_us=("plant_us_median", "median"),
-        generator_us=("step_us_median", "median"),
-        driver_us=("driver_us_mean", "median"),
-    )
-    by = opened.groupby(["generator", "preview_s"], dropna=False)
-    base = by["step_us_median"].median()
-    driver = by["driver_us_mean"].median().fillna(0.0)  # offline: no ticks, no driver time
+    same preview, and what the closed loop adds per tick over the open-loop run
+    (``added_us_mean``: in stabilizer mode the loop's whole time, set-up and series
+    included; in feedback mode the driver's time outside the generator's calls less an
+    open-loop run's of the same generator made right after it)."""
+    columns = {"loop_us": ("plant_us_median", "median")}
+    columns["generator_us"] = ("step_us_median", "median")
+    if "added_us_mean" in closed:
+        columns["added_us"] = ("added_us_mean", "median")
+    cost = closed.groupby(["generator", "loop", "preview_s"], dropna=False).agg(**columns)
+    base = opened.groupby(["generator", "preview_s"], dropna=False)["step_us_median"].median()
     cost = cost.reset_index()
     keys = list(zip(cost["generator"], cost["preview_s"], strict=True))
-    cost["open_loop_us"] = [base.get(key, np.nan) for key in keys]
-    cost["added_us"] = cost["driver_us"] - [driver.get(key, np.nan) for key in keys]
-    return cost.drop(columns="driver_us").rename(
+    cost.insert(5, "open_loop_us", [base.get(key, np.nan) for key in keys])
+    return cost.rename(
         columns={
             "loop_us": "loop per tick [us]",
             "generator_us": "generator per tick [us]",
@@ -147,7 +145,9 @@ def closed_loop_blocks(closed: pd.DataFrame, opened: pd.DataFrame) -> list[Block
         return []
     cost = closed_loop_cost(closed, opened)
     loop_us = cost["loop per tick [us]"].dropna()
-    added = cost.dropna(subset=["added per tick [us]"])
+    added = (
+        cost.dropna(subset=["added per tick [us]"]) if "added per tick [us]" in cost else cost[:0]
+    )
     text = (
         f"The loop's own time is {loop_us.min():.2g} to {loop_us.max():.2g} us per tick: the "
         "plant's exact integration, the projection of the command onto the support polygon "
@@ -161,10 +161,12 @@ def closed_loop_blocks(closed: pd.DataFrame, opened: pd.DataFrame) -> list[Block
         )
         text += (
             f" Over the open-loop run of the same generator, the closed loop adds {parts}: "
-            "the time per tick outside the generator's calls, against the open-loop "
-            "runner's, which reads each tick's window and inputs and checks and stores each "
-            "answer (in stabilizer mode the pattern's open-loop run is part of the closed "
-            "one; in feedback mode the loop's checks replace the runner's)."
+            "in stabilizer mode the loop's whole time per tick (its pattern is the open-loop "
+            "run), with the set-up of the law's per-tick terms and the series written at "
+            "the end; in feedback mode the time per tick outside the generator's calls less "
+            "that of an open-loop run of the same generator right after it (whose runner "
+            "also cuts each tick's window and inputs and checks and stores each answer), "
+            "medians over the repeats."
         )
     return [
         Table(
