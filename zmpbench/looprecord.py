@@ -32,15 +32,16 @@ class DcmLaw:
 
     @functools.cached_property
     def ticks(self) -> list:
-        """Per tick, a list of Python floats (computed once per law: a bisection runs many
+        """Per tick, a tuple of Python floats (computed once per law: a bisection runs many
         loops on one): p_plan (x, y), xi_plan (x, y) and the square c_plan -/+ FALL_M / 2
         (x_lo, x_hi, y_lo, y_hi), inside which the CoM cannot have fallen (no 2-D norm to
-        take). Lists as ``tolist`` gives them: unpacked like tuples, and not converted."""
+        take). Zipped from the columns' lists: no (n, 8) array built and converted."""
         c, v, a = self.plan[:, 0], self.plan[:, 1], self.plan[:, 2]
         half = 0.5 * FALL_M
-        columns = (c - a / self.w2, c + v / self.w, c[:, :1] - half, c[:, :1] + half)
-        columns += (c[:, 1:] - half, c[:, 1:] + half)
-        return np.column_stack(columns).tolist()
+        p, xi = c - a / self.w2, c + v / self.w
+        columns = (p[:, 0], p[:, 1], xi[:, 0], xi[:, 1], c[:, 0] - half, c[:, 0] + half)
+        columns += (c[:, 1] - half, c[:, 1] + half)
+        return list(zip(*(column.tolist() for column in columns), strict=True))
 
     @functools.cached_property
     def c_plan(self) -> list:
