@@ -84,7 +84,9 @@ def test_batches_follow_what_each_experiment_measures(tmp_path):
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_an_interrupt_keeps_every_finished_row_and_exits_130(tmp_path, signum):
     experiments = tmp_path / "experiments"
-    write_experiment(experiments)
+    # runs of a 500 s walk among them: the run is still going when the signal lands (20
+    # runs of 12.6 s walks can all finish before the test has read three rows)
+    write_experiment(experiments, scenarios='"straight:ramped", "paper-500s:ramped"')
     out = tmp_path / "out"
     proc = start_run(experiments, out)
     wait_for_rows(out / "results.csv", 3)
