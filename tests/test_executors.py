@@ -368,3 +368,27 @@ def test_interference_pairs_each_timed_job_alone_and_beside_in_alternating_order
     assert calls == ["pause", "resume", "pause", "resume", "pause", "pause"]
     for measure in ("compute_ms", "step_us_median"):
         assert len(found[measure]) == 2 and np.all(found[measure] > 0)
+
+
+def children_of(pid: int) -> list[tuple[int, str]]:
+    """(pid, state) of the processes whose parent is ``pid`` (Linux /proc)."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append((int(stat.parent.name), fields[0]))
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+def test_children_that_sent_their_row_are_all_reaped_by_the_end(tmp_path, logged_registered):
+    before = {pid for pid, _ in children_of(os.getpid())}
+    jobs = logged_jobs(tmp_path / "log", "sweep", 6, 0.0)
+    rows = list(LocalExecutor(2).map_unordered(jobs))
+    assert len(rows) == 6 and all(r["status"] == "ok" for r in rows)
+    left = [(pid, state) for pid, state in children_of(os.getpid()) if pid not in before]
+    assert left == []  # neither running nor zombies
+    assert executors._EXITING == []

@@ -72,6 +72,7 @@ class _ForkedRun:
                 view = memoryview(data)
                 while view:
                     view = view[os.write(write_fd, view) :]
+                os.close(write_fd)  # the row is back now, not once this address space is gone
             except BaseException:
                 status = 1
             finally:
@@ -88,16 +89,21 @@ class _ForkedRun:
         return self.fd
 
     def collect(self) -> dict[str, Any]:
+        """The row; a child that sent a whole one is reaped later (:func:`_reap`), while
+        its exit tears down its copy of the parent's memory (10-20 ms here)."""
         chunks = []
         while chunk := os.read(self.fd, 1 << 16):
             chunks.append(chunk)
         os.close(self.fd)
-        _, status = os.waitpid(self.pid, 0)
         try:
             row = pickle.loads(b"".join(chunks))
         except Exception:
+            _, status = os.waitpid(self.pid, 0)
             code = os.waitstatus_to_exitcode(status)
             row = failed_row(self.job, f"worker process died (exit code {code})")
+        else:
+            _EXITING.append(self.pid)
+            _reap(block=False)
         return _timed(row, self.start)
 
     def kill(self) -> None:
@@ -107,6 +113,21 @@ class _ForkedRun:
             pass
         os.waitpid(self.pid, 0)
         os.close(self.fd)
+
+
+#: children that sent their row and are exiting, not reaped yet
+_EXITING: list[int] = []
+
+
+def _reap(block: bool) -> None:
+    """Reap the children of :data:`_EXITING` that have exited (``block``: all of them)."""
+    for pid in list(_EXITING):
+        try:
+            done, _ = os.waitpid(pid, 0 if block else os.WNOHANG)
+        except ChildProcessError:  # reaped elsewhere
+            done = pid
+        if done:
+            _EXITING.remove(pid)
 
 
 class _FreshRun:
@@ -228,6 +249,7 @@ class LocalExecutor:
         finally:  # interrupted: stop the children still running
             for run in running:
                 run.kill()
+            _reap(block=True)
             if parent_cpus is not None:
                 os.sched_setaffinity(0, parent_cpus)
 
