@@ -37,6 +37,8 @@ def write_experiment(
 
 
 def start_run(experiments: Path, out: Path) -> subprocess.Popen:
+    """``zmpbench run all`` in a child whose SIGINT is the default, as a terminal's is: a
+    test run in the background of a shell inherits SIGINT ignored, and so would the run."""
     return subprocess.Popen(
         [sys.executable, "-m", "zmpbench", "run", "all", "--experiments", str(experiments),
          "--out", str(out), "--jobs", "1"],
@@ -44,6 +46,7 @@ def start_run(experiments: Path, out: Path) -> subprocess.Popen:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
 
 
@@ -84,9 +87,7 @@ def test_batches_follow_what_each_experiment_measures(tmp_path):
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_an_interrupt_keeps_every_finished_row_and_exits_130(tmp_path, signum):
     experiments = tmp_path / "experiments"
-    # runs of a 500 s walk among them: the run is still going when the signal lands (20
-    # runs of 12.6 s walks can all finish before the test has read three rows)
-    write_experiment(experiments, scenarios='"straight:ramped", "paper-500s:ramped"')
+    write_experiment(experiments)
     out = tmp_path / "out"
     proc = start_run(experiments, out)
     wait_for_rows(out / "results.csv", 3)
