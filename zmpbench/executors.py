@@ -37,7 +37,6 @@ from zmpbench.shared import shared_folder
 #: default per-run time limit [s]; the longest built-in run takes a few seconds
 DEFAULT_TIMEOUT_S = 600.0
 
-
 #: the signals that interrupt a run (Ctrl-C, and SIGTERM: :mod:`zmpbench.campaign`)
 _INTERRUPTS = {signal.SIGINT, signal.SIGTERM}
 
@@ -89,8 +88,8 @@ class _ForkedRun:
         return self.fd
 
     def collect(self) -> dict[str, Any]:
-        """The row; a child that sent a whole one is reaped later (:func:`_reap`), while
-        its exit tears down its copy of the parent's memory (10-20 ms here)."""
+        """The row; a child that sent one is reaped later (:func:`_reap`): its exit tears
+        down its copy of the parent's memory (10-20 ms here)."""
         chunks = []
         while chunk := os.read(self.fd, 1 << 16):
             chunks.append(chunk)
@@ -156,7 +155,10 @@ class _FreshRun:
             pass
         self.fd = self.proc.stdout.fileno()
         if cpus:  # before its imports are over: start-up takes far longer than this
-            os.sched_setaffinity(self.proc.pid, cpus)
+            try:
+                os.sched_setaffinity(self.proc.pid, cpus)
+            except OSError:  # died at start: collect() reports how
+                pass
 
     def fileno(self) -> int:
         return self.fd
@@ -258,8 +260,7 @@ class LocalExecutor:
         return _FreshRun(job, cpus) if fresh else _ForkedRun(job, cpus)
 
     def _annotated(self, run, row: dict[str, Any], split) -> dict[str, Any]:
-        """``row`` with how many jobs ran at once (one for a timed job without a core of
-        its own) and whether it was a timed job on a core of its own beside others."""
+        """``row`` with its ``slots`` (1: a timed job alone) and ``own_core``."""
         own = run.job.exclusive and split is not None
         row["slots"] = self.n_jobs if own or not run.job.exclusive else 1
         row["own_core"] = True if own else None
@@ -282,8 +283,7 @@ def core_split() -> tuple[set[int], set[int]] | None:
 
 
 def siblings(cpu: int) -> set[int]:
-    """The CPUs that share a physical core with ``cpu`` (itself included), from the
-    kernel's topology ({cpu} where it says nothing)."""
+    """The CPUs sharing a physical core with ``cpu``, itself included (kernel topology)."""
     path = f"/sys/devices/system/cpu/cpu{cpu}/topology/thread_siblings_list"
     try:
         with open(path) as fh:
