@@ -392,3 +392,13 @@ def test_children_that_sent_their_row_are_all_reaped_by_the_end(tmp_path, logged
     left = [(pid, state) for pid, state in children_of(os.getpid()) if pid not in before]
     assert left == []  # neither running nor zombies
     assert executors._EXITING == []
+
+
+def test_interference_measures_each_chosen_generator_apart():
+    from zmpbench.interference import groups_of
+
+    jobs = [Job("t", "straight-v1:ramped", g) for g in ("a", "b", "a", "c")]
+    assert groups_of(jobs, None) == {"": jobs}
+    groups = groups_of(jobs, ["a", "c"])
+    assert list(groups) == ["a", "c"]
+    assert groups["a"] == [jobs[0], jobs[2]] and groups["c"] == [jobs[3]]

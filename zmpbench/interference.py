@@ -9,7 +9,8 @@ while a neighbour process pinned to the other cores evaluates shared jobs in a l
 resumed (SIGCONT) so that each timed job runs once alone and once beside it, in turn, the
 order alternating from round to round: a machine whose speed drifts over minutes slows
 both alike. Printed per measure (``compute_ms``, ``step_us_median``): the median ratio
-beside / alone over every job and round, and its interquartile range.
+beside / alone over every job and round, and its interquartile range; with
+``--generators``, the timed jobs of those generators only, each generator apart.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -56,6 +58,14 @@ def ratios(timed: list[Job], pause, resume, rounds: int) -> dict[str, np.ndarray
     return {m: np.asarray(v) for m, v in out.items()}
 
 
+def groups_of(jobs: list[Job], generators: list[str] | None) -> dict[str, list[Job]]:
+    """The jobs of each of ``generators``, each measured apart, or all of them as one
+    group named "" without a choice."""
+    if not generators:
+        return {"": jobs}
+    return {g: [j for j in jobs if j.generator == g] for g in generators}
+
+
 def _neighbour(names: list[str], per_experiment: int) -> None:
     """The neighbour's loop: evaluate the shared jobs over and over until killed."""
     jobs = sample_jobs(names, per_experiment)
@@ -72,6 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--beside", nargs="+", default=["push-recovery", "replanning"])
     p.add_argument("--jobs", type=int, default=10, help="jobs of each experiment (10)")
     p.add_argument("--rounds", type=int, default=3, help="alone/beside pairs per job (3)")
+    p.add_argument("--generators", nargs="+", help="time only these generators' jobs")
     p.add_argument("--neighbour", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.neighbour:
@@ -83,6 +94,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     os.sched_setaffinity(0, split[0])
     timed = sample_jobs(args.timed, args.jobs)
+    if args.generators:  # one generator's jobs at a time, each of them once
+        timed = [replace(j, repeats=1) for j in timed if j.generator in args.generators]
     prewarm(timed)
     command = [sys.executable, "-m", "zmpbench.interference", "--neighbour", "--jobs"]
     neighbour = subprocess.Popen([*command, str(args.jobs), "--beside", *args.beside])
@@ -93,15 +106,22 @@ def main(argv: list[str] | None = None) -> int:
         def signal_it(signum: int):
             return lambda: (os.kill(neighbour.pid, signum), time.sleep(0.05))
 
-        found = ratios(timed, signal_it(signal.SIGSTOP), signal_it(signal.SIGCONT), args.rounds)
+        pause, resume = signal_it(signal.SIGSTOP), signal_it(signal.SIGCONT)
+        groups = groups_of(timed, args.generators)
+        found = {g: ratios(jobs, pause, resume, args.rounds) for g, jobs in groups.items()}
     finally:
         neighbour.kill()
         neighbour.wait()
     print(f"timed core {sorted(split[0])}, beside on {sorted(split[1])}; {len(timed)} jobs")
-    for m, values in found.items():
-        if len(values):
-            q1, med, q3 = np.percentile(values, [25, 50, 75])
-            print(f"{m}: beside / alone median {med:.3f} (IQR {q1:.3f}-{q3:.3f}, n={len(values)})")
+    for group, measures in found.items():
+        for m, values in measures.items():
+            if len(values):
+                q1, med, q3 = np.percentile(values, [25, 50, 75])
+                name = f"{group} {m}" if group else m
+                print(
+                    f"{name}: beside / alone median {med:.3f} (IQR {q1:.3f}-{q3:.3f}, "
+                    f"n={len(values)})"
+                )
     return 0
 
 
