@@ -31,6 +31,7 @@ from zmpbench.machine import this_machine
 from zmpbench.metrics import (
     closed_loop_metrics,
     repeated_timing,
+    ticks_of,
     timing_metrics,
     trajectory_metrics,
 )
@@ -166,7 +167,7 @@ def repeat_runs(
     or fails, is a determinism failure, recorded in ``extras["determinism"]`` (the other
     metrics are the first run's).
     """
-    duration_s = len(first.step_s if first.step_s is not None else first.t) * job.model.dt_s
+    duration_s = ticks_of(first) * job.model.dt_s
     if again is None:
         design = job.design_model or job.model
         again = lambda: run(make(job.generator, **job.params), reference, design)  # noqa: E731

@@ -37,7 +37,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from zmpbench.bench import Job
-from zmpbench.executors import FreshProcessExecutor, LocalExecutor
+from zmpbench.executors import INTERRUPTS, FreshProcessExecutor, LocalExecutor
 from zmpbench.machine import machine_id
 from zmpbench.report.header import package_versions
 from zmpbench.results import ResultsStore
@@ -194,8 +194,7 @@ def _sigterm_interrupts() -> Iterator[list[bool]]:
 def _interrupts_held() -> Iterator[None]:
     """Ctrl-C and SIGTERM held while the block runs and delivered after it, so that an
     interrupt never falls between a row written and the row counted."""
-    held = {signal.SIGINT, signal.SIGTERM}
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, INTERRUPTS)
     try:
         yield
     finally:

@@ -38,7 +38,7 @@ from zmpbench.shared import shared_folder
 DEFAULT_TIMEOUT_S = 600.0
 
 #: the signals that interrupt a run (Ctrl-C, and SIGTERM: :mod:`zmpbench.campaign`)
-_INTERRUPTS = {signal.SIGINT, signal.SIGTERM}
+INTERRUPTS = {signal.SIGINT, signal.SIGTERM}
 
 
 class _ForkedRun:
@@ -51,7 +51,7 @@ class _ForkedRun:
         read_fd, write_fd = os.pipe()
         # Ctrl-C and SIGTERM wait until the fork is over: arriving inside os.fork, their
         # exception would be raised in an at-fork callback, whose exceptions Python ignores
-        mask = signal.pthread_sigmask(signal.SIG_BLOCK, _INTERRUPTS)
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, INTERRUPTS)
         self.pid = os.fork()
         if self.pid == 0:  # the child: evaluate, send the row, leave without cleanup
             status = 0

@@ -81,6 +81,12 @@ def effort_metrics(model: CartTable, c: np.ndarray) -> dict[str, float]:
     return {"jerk_rms_m_s3": float(np.sqrt(np.mean(jerk**2))), "acc_max_m_s2": float(acc.max())}
 
 
+def ticks_of(traj: Trajectory) -> int:
+    """Ticks a run integrated: a closed loop's up to its fall, else every sample."""
+    ticks = getattr(traj, "ticks", None)  # zmpbench.loop.ClosedLoopTrajectory
+    return len(traj.t) if ticks is None else ticks
+
+
 def timing_metrics(traj: Trajectory, duration_s: float) -> dict[str, float]:
     """The time columns of one run (:data:`PER_RUN_TIMES`; no per-tick ones offline):
     ``driver_us_mean`` is the driver's own time per tick (``Trajectory.driver_s``, the
@@ -100,7 +106,7 @@ def timing_metrics(traj: Trajectory, duration_s: float) -> dict[str, float]:
     else:
         out["compute_ms"] = float(traj.setup_s * 1e3)
     out["compute_ms_per_s"] = out["compute_ms"] / duration_s
-    ticks = getattr(traj, "ticks", None) or (0 if traj.step_s is None else len(traj.step_s))
+    ticks = ticks_of(traj)
     if traj.driver_s is not None and ticks:  # the driver's own time, per tick integrated
         out["driver_us_mean"] = float(traj.driver_s / ticks * 1e6)
     added_s = getattr(traj, "added_s", None)

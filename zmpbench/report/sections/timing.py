@@ -128,7 +128,8 @@ def closed_loop_cost(closed: pd.DataFrame, opened: pd.DataFrame) -> pd.DataFrame
     base = opened.groupby(["generator", "preview_s"], dropna=False)["step_us_median"].median()
     cost = cost.reset_index()
     keys = list(zip(cost["generator"], cost["preview_s"], strict=True))
-    cost.insert(5, "open_loop_us", [base.get(key, np.nan) for key in keys])
+    after = cost.columns.get_loc("generator_us") + 1  # beside the generator's per tick
+    cost.insert(after, "open_loop_us", [base.get(key, np.nan) for key in keys])
     return cost.rename(
         columns={
             "loop_us": "loop per tick [us]",
