@@ -105,21 +105,57 @@ def test_a_resumed_loop_is_the_whole_loop(ramped, model, exact_pattern):
     assert np.allclose(resumed.com, whole.com, rtol=0, atol=1e-12, equal_nan=True)
 
 
-def test_the_plain_stabilizer_path_is_the_general_one(ramped, model, exact_pattern):
-    """Stabilizer mode without noise or delay runs on a shorter path of its own; a guide
-    that never stops the loop sends every tick after the kick's through the general path
-    instead: the same rows, to rounding."""
+@pytest.mark.parametrize(
+    ("items", "height_scale", "saturates"),
+    [
+        (["kick@6.1:0.3,0"], 1.0, True),
+        ([], 1.0, False),
+        (["kick@3.0:0,-0.1"], 1.1, True),
+        ([], 0.9, False),
+    ],
+)
+def test_the_plain_stabilizer_path_is_the_general_one(
+    ramped, model, exact_pattern, items, height_scale, saturates
+):
+    """Stabilizer mode without noise or delay runs on a shorter path of its own (its
+    unsaturated runs of ticks solved at once, the rest tick by tick); a guide that never
+    stops the loop sends every tick after the kick's (without a kick: after the first)
+    through the general path instead: the same rows, to rounding, saturated ticks
+    included, on the design model's plant and on a taller or shorter one."""
     from zmpbench.looprecord import DcmLaw, Guide
     from zmpbench.plant import Lipm, close_loop
 
     law = DcmLaw(exact_pattern.com, model.omega, model.omega2, 1.0 + 3.0 / model.omega)
-    plant, kick = Lipm.of(model), parse_disturbances(["kick@6.1:0.3,0"])
-    plain, _ = close_loop(ramped, plant, exact_pattern.com[0], law, kick, 0)
+    plant = Lipm.of(model, model.com_height_m * height_scale)
+    disturbances = parse_disturbances(items)
+    plain, _ = close_loop(ramped, plant, exact_pattern.com[0], law, disturbances, 0)
     never = Guide(plain.rows[:, :4].tolist(), stray_m=1e9, recovered=0.0)
-    guided, _ = close_loop(ramped, plant, exact_pattern.com[0], law, kick, 0, guide=never)
-    assert plain.ticks == guided.ticks == ramped.n and plain.rows[:, 8].any()  # saturated
+    guided, _ = close_loop(ramped, plant, exact_pattern.com[0], law, disturbances, 0, guide=never)
+    assert plain.ticks == guided.ticks == ramped.n
+    assert plain.rows[:, 8].any() == saturates
     scale = 1.0 + np.abs(plain.rows).max()
     assert np.abs(plain.rows - guided.rows).max() <= 1e-12 * scale
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.floats(-3.0, 3.0), min_size=4, max_size=4))
+def test_the_schur_basis_triangularizes_a_real_2x2(entries):
+    """Q is orthogonal, Q^T M Q upper triangular and Q T Q^T = M, or None for complex
+    eigenvalues."""
+    from zmpbench.linearloop import schur_2x2
+
+    m = np.array(entries).reshape(2, 2)
+    basis = schur_2x2(m)
+    disc = 0.25 * np.trace(m) ** 2 - np.linalg.det(m)
+    scale = 1.0 + np.abs(m).max()
+    if basis is None:
+        assert disc < 1e-12 * scale * scale
+        return
+    assert disc > -1e-12 * scale * scale
+    Q, T = basis
+    assert np.abs(Q.T @ Q - np.eye(2)).max() <= 1e-14
+    assert abs(T[1, 0]) <= 1e-6 * scale  # the eigenvector's rounding: ~sqrt(eps) for a double root
+    assert np.abs(Q @ T @ Q.T - m).max() <= 1e-13 * scale
 
 
 @pytest.mark.parametrize("loop", ["stabilizer", "feedback"])

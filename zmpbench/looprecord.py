@@ -31,22 +31,28 @@ class DcmLaw:
     gain: float
 
     @functools.cached_property
-    def ticks(self) -> list:
-        """Per tick, a tuple of Python floats (computed once per law: a bisection runs many
-        loops on one): p_plan (x, y), xi_plan (x, y) and the square c_plan -/+ FALL_M / 2
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """p_plan (n, 2), xi_plan (n, 2) and the square c_plan -/+ FALL_M / 2 (n, 4)
         (x_lo, x_hi, y_lo, y_hi), inside which the CoM cannot have fallen (no 2-D norm to
-        take). Zipped from the columns' lists: no (n, 8) array built and converted."""
+        take)."""
         c, v, a = self.plan[:, 0], self.plan[:, 1], self.plan[:, 2]
         half = 0.5 * FALL_M
-        p, xi = c - a / self.w2, c + v / self.w
-        columns = (p[:, 0], p[:, 1], xi[:, 0], xi[:, 1], c[:, 0] - half, c[:, 0] + half)
-        columns += (c[:, 1] - half, c[:, 1] + half)
+        square = np.column_stack([c[:, 0] - half, c[:, 0] + half, c[:, 1] - half, c[:, 1] + half])
+        return c - a / self.w2, c + v / self.w, square
+
+    def tick_rows(self, start: int = 0, stop: int | None = None) -> list:
+        """Per tick from ``start`` to ``stop``, a tuple of Python floats: p_plan (x, y),
+        xi_plan (x, y) and the square (:attr:`arrays`). Zipped from the columns' lists: no
+        array built and converted."""
+        p, xi, square = (a[start:stop] for a in self.arrays)
+        columns = (p[:, 0], p[:, 1], xi[:, 0], xi[:, 1], *square.T)
         return list(zip(*(column.tolist() for column in columns), strict=True))
 
     @functools.cached_property
-    def c_plan(self) -> list:
-        """c_plan (x, y) per tick, Python floats (the fall test's)."""
-        return self.plan[:, 0].tolist()
+    def ticks(self) -> list:
+        """:meth:`tick_rows` of every tick (computed once per law: a bisection runs many
+        loops on one)."""
+        return self.tick_rows()
 
 
 @dataclass

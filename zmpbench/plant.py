@@ -27,6 +27,7 @@ import numpy as np
 
 from zmpbench.disturbances import Disturbances
 from zmpbench.errors import GeneratorFailure
+from zmpbench.linearloop import linear_ticks
 from zmpbench.looprecord import FALL_M, DcmLaw, Guide, LoopRecord, LoopState
 from zmpbench.model import CartTable
 from zmpbench.projection import SupportProjector, halfplane_projection, projector_of
@@ -131,10 +132,12 @@ def close_loop(
     (:func:`zmpbench.projection.projector_for`; default the reference's polygons).
 
     The loop's own time per tick (``record.loop_ns``, docs/methods.md#closed-loop): in
-    stabilizer mode over chunks of :data:`TIMED_CHUNK` ticks, each tick getting its
-    chunk's mean; in feedback mode per tick, from the controller's return to its next call
+    stabilizer mode over chunks of :data:`TIMED_CHUNK` ticks (:func:`_track`: over its runs
+    and spans), each tick getting its chunk's mean; in feedback mode per tick, from the
+    controller's return to its next call
     (one clock read each side of the call, no other). Stabilizer mode without noise or
-    delay runs its ticks on the shorter path of :func:`_track`, the same arithmetic.
+    delay runs its ticks on the path of :func:`_track`: its unsaturated runs of ticks
+    solved at once (:mod:`zmpbench.linearloop`), the same loop to rounding.
     """
     n = reference.n
     ch, sh, wp = plant.transition()
@@ -176,8 +179,7 @@ def close_loop(
     if guide is not None:
         stray2, back2 = guide.stray_m * guide.stray_m, guide.recovered * guide.recovered
     if law is not None:
-        plan_ticks, c_plan = law.ticks, law.c_plan
-        w, gain = law.w, law.gain
+        plan, w, gain = law.plan, law.w, law.gain
     else:
         measured_all, put_state = np.empty((n, 3, 2)), STATE.pack_into
         array, f8 = ndarray, F8
@@ -186,6 +188,7 @@ def close_loop(
     clock = time.perf_counter_ns
     chunk, gaps = TIMED_CHUNK - 1, []  # gaps: feedback, from one call's return to the next
     end = last if record.fall_index is None else k0  # k0: the fall's tick
+    plan_ticks = law.ticks if law is not None and k0 < end else ()
     t_start = mark = clock()
     k = k0
     for k in range(k0, end):
@@ -228,7 +231,7 @@ def close_loop(
             qx, qy, xx, xy, fx_lo, fx_hi, fy_lo, fy_hi = plan_ticks[k]
             zx, zy = qx + gain * (mx + mvx / w - xx), qy + gain * (my + mvy / w - xy)
             if not (fx_lo < cx < fx_hi and fy_lo < cy < fy_hi):
-                ox, oy = c_plan[k]
+                ox, oy = plan[k, 0].tolist()
                 if (cx - ox) * (cx - ox) + (cy - oy) * (cy - oy) > fall2:
                     record.fall_index = k
                     break
@@ -291,53 +294,80 @@ def _track(
 ) -> tuple[tuple, int]:
     """Ticks ``k_from`` to ``k_to`` - 1 of stabilizer mode without noise, delay, guide or
     viability bounds: :func:`close_loop`'s arithmetic with nothing else per tick (the kick
-    between two runs of ticks), timed per chunk. state : (c_x, c_y, c'_x, c'_y, p_x, p_y)
-    with p the previous tick's applied ZMP; terms : (cosh(wT), sinh(wT) / w, w sinh(wT)).
+    between two runs of ticks). The unsaturated runs of ticks are solved at once
+    (:func:`zmpbench.linearloop.linear_ticks`); from a tick that run stops at, the scalar
+    loop takes a span of ticks (doubling while the next solve stops at once), each span
+    and each run timed as a whole. state : (c_x, c_y, c'_x, c'_y, p_x, p_y) with p the
+    previous tick's applied ZMP; terms : (cosh(wT), sinh(wT) / w, w sinh(wT)).
     Returns the state and the tick it stopped at (``k_to``, or the fall's)."""
-    cx, cy, vx, vy, px, py = state
-    ch, shw, wsh = terms
-    w, gain, ticks, c_plan = law.w, law.gain, law.ticks, law.c_plan
-    boxes, edges = projector.boxes, projector.edges
-    table, put, fall2 = record.table, ROW.pack_into, FALL_M * FALL_M
-    cuts = {k_from, k_to, *range(k_from - k_from % TIMED_CHUNK + TIMED_CHUNK, k_to, TIMED_CHUNK)}
+    cuts = [k_from, k_to]
     if kick_at is not None and k_from < kick_at < k_to:
-        cuts.add(kick_at)
-    cuts = sorted(cuts)
+        cuts.insert(1, kick_at)
     clock = time.perf_counter_ns
     t_start = clock()
     k = k_from
     for a, b in itertools.pairwise(cuts):
-        if a == kick_at:
-            vx += kick[0]
-            vy += kick[1]
-        for k, (qx, qy, xx, xy, fx_lo, fx_hi, fy_lo, fy_hi), (x_lo, x_hi, y_lo, y_hi) in zip(
-            range(a, b), ticks[a:b], boxes[a:b], strict=True
-        ):
-            zx, zy = qx + gain * (cx + vx / w - xx), qy + gain * (cy + vy / w - xy)
-            if not (fx_lo < cx < fx_hi and fy_lo < cy < fy_hi):
-                ox, oy = c_plan[k]
-                if (cx - ox) * (cx - ox) + (cy - oy) * (cy - oy) > fall2:
-                    record.fall_index = k
-                    break
-            if x_lo <= zx <= x_hi and y_lo <= zy <= y_hi:
-                px, py, moved = zx, zy, False
-            else:
-                px, py, moved = halfplane_projection(edges[k], zx, zy)
-            put(table, 72 * k, cx, cy, vx, vy, zx, zy, px, py, moved)
-            dx, dy = cx - px, cy - py
-            cx, vx = px + dx * ch + vx * shw, dx * wsh + vx * ch
-            cy, vy = py + dy * ch + vy * shw, dy * wsh + vy * ch
-        else:
-            k = b
-            if b % TIMED_CHUNK == 0:
+        if a == kick_at and a < b:  # (else the tick is not this run's: the caller's)
+            cx, cy, vx, vy, px, py = state
+            state = (cx, cy, vx + kick[0], vy + kick[1], px, py)
+        k, span = a, TIMED_CHUNK
+        while k < b:
+            state, solved_to = linear_ticks(record, k, b, state, law, projector, terms)
+            if solved_to > k:
+                k, span = solved_to, TIMED_CHUNK
                 t = clock()
-                record.timed(b, t - t_start)
+                record.timed(k, t - t_start)
                 t_start = t
-            continue
-        break
+                continue
+            stop = min(b, k + span)
+            state, k, fell = _scalar_ticks(record, k, stop, state, law, projector, terms)
+            span *= 2
+            t = clock()
+            record.timed(k, t - t_start)
+            t_start = t
+            if fell:
+                record.ticks = k
+                return state, k
     record.ticks = k
     record.timed(k, clock() - t_start)
-    return (cx, cy, vx, vy, px, py), k
+    return state, k
+
+
+def _scalar_ticks(
+    record: LoopRecord,
+    a: int,
+    b: int,
+    state: tuple,
+    law: DcmLaw,
+    projector: SupportProjector,
+    terms: tuple[float, float, float],
+) -> tuple[tuple, int, bool]:
+    """Ticks ``a`` to ``b`` - 1 of :func:`_track` one by one in scalars (the projection and
+    the fall test per tick). Returns the state, the tick it stopped at, and whether that
+    is a fall."""
+    cx, cy, vx, vy, px, py = state
+    ch, shw, wsh = terms
+    w, gain = law.w, law.gain
+    boxes, edges = projector.boxes, projector.edges
+    table, put, fall2 = record.table, ROW.pack_into, FALL_M * FALL_M
+    for k, (qx, qy, xx, xy, fx_lo, fx_hi, fy_lo, fy_hi), (x_lo, x_hi, y_lo, y_hi) in zip(
+        range(a, b), law.tick_rows(a, b), boxes[a:b], strict=True
+    ):
+        zx, zy = qx + gain * (cx + vx / w - xx), qy + gain * (cy + vy / w - xy)
+        if not (fx_lo < cx < fx_hi and fy_lo < cy < fy_hi):
+            ox, oy = law.plan[k, 0].tolist()
+            if (cx - ox) * (cx - ox) + (cy - oy) * (cy - oy) > fall2:
+                record.fall_index = k
+                return (cx, cy, vx, vy, px, py), k, True
+        if x_lo <= zx <= x_hi and y_lo <= zy <= y_hi:
+            px, py, moved = zx, zy, False
+        else:
+            px, py, moved = halfplane_projection(edges[k], zx, zy)
+        put(table, 72 * k, cx, cy, vx, vy, zx, zy, px, py, moved)
+        dx, dy = cx - px, cy - py
+        cx, vx = px + dx * ch + vx * shw, dx * wsh + vx * ch
+        cy, vy = py + dy * ch + vy * shw, dy * wsh + vy * ch
+    return (cx, cy, vx, vy, px, py), b, False
 
 
 def _checked(k: int, command: object, plan: object) -> tuple[np.ndarray, np.ndarray]:

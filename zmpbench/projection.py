@@ -7,6 +7,7 @@ itself (:class:`ChosenSupportProjector`). See ``docs/methods.md#the-plant``.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -55,9 +56,23 @@ class SupportProjector:
         if reference.polygon_index is None:
             raise ValueError(f"reference {reference.name!r} has no support polygons")
         prepared = [_edges(p) for p in reference.polygons]
-        index = reference.polygon_index.tolist()
+        self._index = reference.polygon_index
+        index = self._index.tolist()
         self.edges = [prepared[i][0] for i in index]
         self.boxes = [prepared[i][1] for i in index]
+        self._prepared = prepared
+
+    @functools.cached_property
+    def halfplanes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per tick, every edge's outward normal (n, e, 2) and offset + tolerance (n, e),
+        ``edges``' half-planes as arrays (the vectorized inside test: n . z <= h on every
+        edge); polygons of fewer than e edges padded with 0 . z <= inf."""
+        m, e = len(self._prepared), max(len(edges) for edges, _ in self._prepared)
+        normals, offsets = np.zeros((m, e, 2)), np.full((m, e), np.inf)
+        for i, (edges, _) in enumerate(self._prepared):
+            rows = np.array(edges, dtype=float).reshape(-1, 8)
+            normals[i, : len(rows)], offsets[i, : len(rows)] = rows[:, 0:2], rows[:, 2]
+        return normals[self._index], offsets[self._index]
 
     def __deepcopy__(self, memo: dict) -> SupportProjector:
         """Itself: it never changes once made, and a push trial copies the generator, and
