@@ -216,20 +216,28 @@ class Logged(OfflineGenerator):
 class DcmFeedback(OnlineGenerator):
     """The DCM of the exponentially weighted preview, with feedback: given the measured
     state it commands p = p_ref + (1 + k_xi/w)(xi_measured - xi) (the template plugin's
-    method). ``broken`` {"none", "nan", "drift"}: a defect for the conformance check to
-    find (no command, a NaN command, a plan that ignores the state)."""
+    method). ``broken`` {"none", "nan", "drift", "plan-shape", "command-shape"}: a defect
+    for the conformance check or the loop to find (no command, a NaN command, a plan that
+    ignores the state, a plan (2, 3), a command (3,)). ``answer`` {"array", "list",
+    "reused"}: its answer as fresh arrays, as lists, or in arrays it overwrites each tick."""
 
     receives = frozenset({"state"})
 
-    def __init__(self, preview_samples: int = 320, k_xi: float = 3.0, broken: str = "") -> None:
+    def __init__(
+        self, preview_samples: int = 320, k_xi: float = 3.0, broken: str = "", answer="array"
+    ) -> None:
         super().__init__()
         check_positive("preview_samples", preview_samples, integer=True)
         check_positive("k_xi", k_xi)
-        check_choice("broken", broken, ("", "none", "nan", "drift"))
+        defects = ("", "none", "nan", "drift", "plan-shape", "command-shape")
+        check_choice("broken", broken, defects)
+        check_choice("answer", answer, ("array", "list", "reused"))
         self.preview_samples = int(preview_samples)
         self.k_xi = k_xi
         self.broken = broken
+        self.answer = answer
         self.calls = 0
+        self._plan, self._command = np.empty((3, 2)), np.empty(2)
 
     def preview(self, model: CartTable) -> int:
         return self.preview_samples
@@ -257,7 +265,18 @@ class DcmFeedback(OnlineGenerator):
         if self.broken == "none":
             return plan, None
         command = window[0] + (1.0 + self.k_xi / w) * (state[0] + state[1] / w - xi)
-        return plan, command * np.nan if self.broken == "nan" else command
+        if self.broken == "nan":
+            command = command * np.nan
+        elif self.broken == "plan-shape":
+            plan = plan.reshape(2, 3)
+        elif self.broken == "command-shape":
+            command = np.r_[command, 0.0]
+        if self.answer == "list":
+            return plan.tolist(), command.tolist()
+        if self.answer == "reused":
+            self._plan[...], self._command[...] = plan, command
+            return self._plan, self._command
+        return plan, command
 
 
 class EvenTicks(Peeker):

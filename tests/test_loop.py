@@ -287,13 +287,34 @@ def test_a_feedback_generator_acts_on_the_measured_state(ramped):
 
 @pytest.mark.parametrize(
     ("broken", "message"),
-    [("none", "must return the ZMP command, got None"), ("nan", "is not finite")],
+    [
+        ("none", "must return the ZMP command, got None"),
+        ("nan", "is not finite"),
+        ("plan-shape", "CoM state has shape (2, 3)"),
+        ("command-shape", "the ZMP command has shape (3,)"),
+    ],
 )
 def test_a_feedback_run_without_a_finite_command_fails(ramped, broken, message):
     from tests.doubles import DcmFeedback
 
     traj = run_loop(DcmFeedback(broken=broken), ramped, None, "feedback")
     assert traj.status == "failed" and message in traj.error
+
+
+@pytest.mark.parametrize("answer", ["list", "reused"])
+def test_a_feedback_answer_is_read_as_it_was_at_its_tick(ramped, answer):
+    """Lists are converted, and arrays the generator overwrites at the next tick are
+    recorded as they were at theirs: the same run as with fresh arrays."""
+    from tests.doubles import DcmFeedback
+
+    kick = parse_disturbances(["kick@6.1:0.2,0"])
+    fresh = run_loop(DcmFeedback(), ramped, None, "feedback", kick)
+    other = run_loop(DcmFeedback(answer=answer), ramped, None, "feedback", kick)
+    assert fresh.ok and other.ok and fresh.ticks == other.ticks == ramped.n
+    scale = 1.0 + np.abs(fresh.plan_com).max()
+    assert np.abs(other.plan_com - fresh.plan_com).max() <= 1e-12 * scale
+    assert np.abs(other.com - fresh.com).max() <= 1e-12 * scale
+    assert np.ptp(other.plan_com[:, 0, 0]) > 0.1  # the plan moves: not one tick's repeated
 
 
 def test_check_generator_checks_feedback_where_declared():

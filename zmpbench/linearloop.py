@@ -1,4 +1,5 @@
-"""The stabilizer loop's unsaturated ticks, solved at once (docs/methods.md#closed-loop).
+"""The stabilizer loop's plain path: its unsaturated ticks solved at once, the others
+stepped one by one (docs/methods.md#linear-stabilizer).
 
 While the command stays inside the support polygon (so it is applied unprojected) and the
 CoM inside the fall test's square, stabilizer mode without noise or delay is linear. Per
@@ -12,20 +13,23 @@ The recurrence is solved in a real Schur basis of M, an orthogonal change of coo
 (no loss of conditioning) in which M is upper triangular: two first-order recurrences,
 each one ``scipy.signal.lfilter`` over the ticks, both axes at once. The ticks whose
 command leaves its polygon or whose CoM leaves its square are then found at once; the
-ticks before the first of them are kept, and the scalar loop
-(:func:`zmpbench.plant.close_loop`) takes over at it. The result is the scalar loop's,
-to rounding: the same recurrence, summed in another order.
+ticks before the first of them are kept, and :func:`track` steps on one tick at a time
+from it (the projection and the fall test of each) before it solves again. The result is
+that of :func:`zmpbench.plant.close_loop` stepping every tick, to rounding: the same
+recurrence, summed in another order.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
+import time
 
 import numpy as np
 import scipy.signal
 
-from zmpbench.looprecord import DcmLaw, LoopRecord
-from zmpbench.projection import SupportProjector
+from zmpbench.looprecord import FALL_M, ROW, STRIDE, TIMED_CHUNK, DcmLaw, LoopRecord
+from zmpbench.projection import SupportProjector, halfplane_projection
 
 #: the rounding of a double [relative]; T[1, 0] up to 64 of it times |M| is left out, an
 #: error per tick of the order of the scalar loop's own rounding
@@ -107,3 +111,92 @@ def linear_ticks(
     rows[:, 8] = 0.0
     (cx, cy), (vx, vy), (px, py) = c[j].tolist(), v[j].tolist(), p[j - 1].tolist()
     return (cx, cy, vx, vy, px, py), k + j
+
+
+def track(
+    record: LoopRecord,
+    k_from: int,
+    k_to: int,
+    state: tuple,
+    law: DcmLaw,
+    projector: SupportProjector,
+    terms: tuple[float, float, float],
+    kick_at: int | None,
+    kick: tuple[float, float],
+) -> tuple[tuple, int]:
+    """Ticks ``k_from`` to ``k_to`` - 1 of stabilizer mode without noise, delay, guide or
+    viability bounds: :func:`zmpbench.plant.close_loop`'s arithmetic with nothing else per
+    tick (the kick between two runs of ticks). The unsaturated runs of ticks are solved at
+    once (:func:`linear_ticks`); from a tick a run stops at, the ticks are stepped one by
+    one over a span (:data:`TIMED_CHUNK` ticks, doubled while the next solve stops at
+    once), each span and each run timed as a whole. state : (c_x, c_y, c'_x, c'_y, p_x,
+    p_y) with p the previous tick's applied ZMP; terms : (cosh(wT), sinh(wT) / w,
+    w sinh(wT)). Returns the state and the tick it stopped at (``k_to``, or the fall's)."""
+    cuts = [k_from, k_to]
+    if kick_at is not None and k_from < kick_at < k_to:
+        cuts.insert(1, kick_at)
+    clock = time.perf_counter_ns
+    t_start = clock()
+    k = k_from
+    for a, b in itertools.pairwise(cuts):
+        if a == kick_at and a < b:  # (else the tick is not this run's: the caller's)
+            cx, cy, vx, vy, px, py = state
+            state = (cx, cy, vx + kick[0], vy + kick[1], px, py)
+        k, span = a, TIMED_CHUNK
+        while k < b:
+            state, solved_to = linear_ticks(record, k, b, state, law, projector, terms)
+            if solved_to > k:
+                k, span = solved_to, TIMED_CHUNK
+                t = clock()
+                record.timed(k, t - t_start)
+                t_start = t
+                continue
+            stop = min(b, k + span)
+            state, k, fell = _stepped(record, k, stop, state, law, projector, terms)
+            span *= 2
+            t = clock()
+            record.timed(k, t - t_start)
+            t_start = t
+            if fell:
+                record.ticks = k
+                return state, k
+    record.ticks = k
+    record.timed(k, clock() - t_start)
+    return state, k
+
+
+def _stepped(
+    record: LoopRecord,
+    a: int,
+    b: int,
+    state: tuple,
+    law: DcmLaw,
+    projector: SupportProjector,
+    terms: tuple[float, float, float],
+) -> tuple[tuple, int, bool]:
+    """Ticks ``a`` to ``b`` - 1 of :func:`track` one by one in scalars (the projection and
+    the fall test per tick). Returns the state, the tick it stopped at, and whether that
+    is a fall."""
+    cx, cy, vx, vy, px, py = state
+    ch, shw, wsh = terms
+    w, gain = law.w, law.gain
+    boxes, edges = projector.boxes, projector.edges
+    table, put, fall2 = record.table, ROW.pack_into, FALL_M * FALL_M
+    for k, (qx, qy, xx, xy, fx_lo, fx_hi, fy_lo, fy_hi), (x_lo, x_hi, y_lo, y_hi) in zip(
+        range(a, b), law.tick_rows(a, b), boxes[a:b], strict=True
+    ):
+        zx, zy = qx + gain * (cx + vx / w - xx), qy + gain * (cy + vy / w - xy)
+        if not (fx_lo < cx < fx_hi and fy_lo < cy < fy_hi):
+            ox, oy = law.plan[k, 0].tolist()
+            if (cx - ox) * (cx - ox) + (cy - oy) * (cy - oy) > fall2:
+                record.fall_index = k
+                return (cx, cy, vx, vy, px, py), k, True
+        if x_lo <= zx <= x_hi and y_lo <= zy <= y_hi:
+            px, py, moved = zx, zy, False
+        else:
+            px, py, moved = halfplane_projection(edges[k], zx, zy)
+        put(table, STRIDE * k, cx, cy, vx, vy, zx, zy, px, py, moved)
+        dx, dy = cx - px, cy - py
+        cx, vx = px + dx * ch + vx * shw, dx * wsh + vx * ch
+        cy, vy = py + dy * ch + vy * shw, dy * wsh + vy * ch
+    return (cx, cy, vx, vy, px, py), b, False

@@ -36,7 +36,7 @@ from zmpbench.generators.base import Generator, OnlineGenerator, has_feedback
 from zmpbench.loopmodes import DEFAULT_K_XI, LOOP_MODES, check_loop
 from zmpbench.looprecord import DcmLaw, LoopRecord, LoopState
 from zmpbench.model import CartTable
-from zmpbench.plant import Lipm, close_loop, kick_tick
+from zmpbench.plant import Feedback, Lipm, close_loop, kick_tick
 from zmpbench.projection import projector_for
 from zmpbench.reference import Reference
 from zmpbench.runner import OnlineTicks, RunState, isolated, model_for, run
@@ -183,8 +183,7 @@ def _series(record: LoopRecord, n: int, plan: np.ndarray | None = None) -> dict:
     com = np.stack([c, rows[:, 2:4], (c - p) * record.omega2], axis=1)
     if plan is None:
         plan = np.full((n, 3, 2), np.nan)
-        if m:
-            plan[:m] = np.array(record.plans[:m], dtype=float)
+        plan[:m] = record.plans
     return {
         "com": com,
         "plan_com": plan,
@@ -211,28 +210,17 @@ def _feedback(
         state.setup_s = time.perf_counter() - t0
         state.preview = int(generator.preview(state.model))
         ticks = OnlineTicks(generator, state.name, reference, state.preview)
-        step_ns = np.zeros(reference.n)
-        clock = time.perf_counter_ns
-        step, window_at, inputs_at = generator.step, ticks.window, ticks.inputs
         generator.reset(reference.x0.copy(), reference.zmp[0].copy())
-
-        def controller(k: int, measured: np.ndarray) -> tuple[object, object]:
-            window = window_at(k)
-            inputs = inputs_at(k)
-            inputs["state"] = measured
-            t = clock()
-            plan, zmp = step(window, **inputs)
-            step_ns[k] = clock() - t
-            return zmp, plan  # checked by the loop
-
-        start = clock()
+        start = time.perf_counter_ns()
         plant = Lipm.of(model, disturbances.height_m)
         projector = projector_for(reference, generator)  # a generator's own feet, if any
+        control = Feedback(generator.step, ticks.window, ticks.inputs)
         record, _ = close_loop(
-            reference, plant, reference.x0, controller, disturbances, seed, projector=projector
+            reference, plant, reference.x0, control, disturbances, seed, projector=projector
         )
+        step_ns = np.array(record.step_ns, dtype=float)
         series = _series(record, reference.n)
-        driver_ns = clock() - start - step_ns.sum()  # the loop and the controller's inputs
+        driver_ns = time.perf_counter_ns() - start - step_ns.sum()  # the loop and the inputs
         state.com = series.pop("com")
         state.step_s = step_ns[: record.ticks] * 1e-9
         state.claimed = series["zmp_cmd"]

@@ -7,6 +7,7 @@ push trial is stopped against, and a saved loop state to resume from
 from __future__ import annotations
 
 import functools
+import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -15,6 +16,16 @@ from zmpbench.viability import Viability
 
 #: a fall: the plant's CoM further than this [m] from the pattern's (2-D norm)
 FALL_M = 1.0
+#: the columns of a :class:`LoopRecord`'s table
+WIDTH = 15
+#: one tick's row of a :class:`LoopRecord`: c, c', p_cmd, p_applied (x, y each), saturated
+ROW = struct.Struct("9d")
+#: a feedback tick's plan state in its row, after :data:`ROW`
+PLAN = struct.Struct("6d")
+#: the bytes of a record's row
+STRIDE = 8 * WIDTH
+#: ticks timed together (a power of 2), each getting their mean time
+TIMED_CHUNK = 64
 
 
 @dataclass(frozen=True)
@@ -57,28 +68,39 @@ class DcmLaw:
 
 @dataclass
 class LoopRecord:
-    """What the loop recorded: ``table`` (n, 9) of which ``ticks`` rows are filled, one per
-    tick integrated [c (2), c' (2), p_cmd (2), p_applied (2), saturated (1.0 or 0.0)];
-    plans (feedback: each tick's plan state (3, 2)), loop_ns (the loop's own time per tick
+    """What the loop recorded: ``table`` (n, 15) of which ``ticks`` rows are filled, one per
+    tick integrated [c (2), c' (2), p_cmd (2), p_applied (2), saturated (1.0 or 0.0), and
+    in feedback mode the tick's plan state (6: c, c', c'' per axis, row-major)]; loop_ns
+    (the loop's own time per tick [ns]); step_ns (feedback: each call of the generator
     [ns]); fall_index or None; omega2 : the plant's w^2, for c'' = w^2 (c - p_applied)."""
 
     table: np.ndarray
     omega2: float
     ticks: int = 0
-    plans: list = field(default_factory=list)
     loop_ns: list = field(default_factory=list)
+    step_ns: list = field(default_factory=list)
     fall_index: int | None = None
     #: with a ``guide`` (:func:`close_loop`): the tick the loop was back on it, or None
     recovered_index: int | None = None
 
+    @classmethod
+    def empty(cls, n: int, omega2: float) -> LoopRecord:
+        """A record of ``n`` ticks, none filled."""
+        return cls(np.empty((n, WIDTH)), omega2)
+
     @property
     def rows(self) -> np.ndarray:
-        """(ticks, 9) the rows filled."""
-        return self.table[: self.ticks]
+        """(ticks, 9) the rows filled, without the plans."""
+        return self.table[: self.ticks, :9]
+
+    @property
+    def plans(self) -> np.ndarray:
+        """(ticks, 3, 2) the plan states of the rows filled (feedback mode)."""
+        return self.table[: self.ticks, 9:].reshape(-1, 3, 2)
 
     def copy(self) -> LoopRecord:
         return LoopRecord(
-            self.table.copy(), self.omega2, self.ticks, list(self.plans), list(self.loop_ns),
+            self.table.copy(), self.omega2, self.ticks, list(self.loop_ns), list(self.step_ns),
             self.fall_index,
         )  # fmt: skip
 

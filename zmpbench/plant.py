@@ -16,7 +16,6 @@ projection and the integration. See ``docs/methods.md#the-plant``.
 
 from __future__ import annotations
 
-import itertools
 import math
 import struct
 import time
@@ -27,8 +26,18 @@ import numpy as np
 
 from zmpbench.disturbances import Disturbances
 from zmpbench.errors import GeneratorFailure
-from zmpbench.linearloop import linear_ticks
-from zmpbench.looprecord import FALL_M, DcmLaw, Guide, LoopRecord, LoopState
+from zmpbench.linearloop import track
+from zmpbench.looprecord import (
+    FALL_M,
+    PLAN,
+    ROW,
+    STRIDE,
+    TIMED_CHUNK,
+    DcmLaw,
+    Guide,
+    LoopRecord,
+    LoopState,
+)  # fmt: skip
 from zmpbench.model import CartTable
 from zmpbench.projection import SupportProjector, halfplane_projection, projector_of
 from zmpbench.reference import Reference
@@ -88,15 +97,20 @@ class Lipm:
 
 
 # -- the plant in the loop ---------------------------------------------------------------
-#: ticks timed together (a power of 2), each getting their mean time
-TIMED_CHUNK = 64
 
-#: a controller: (tick k, measured state (3, 2)) -> (ZMP command (2,), plan state (3, 2)),
-#: as the generator returned them (the loop converts and checks them)
-Controller = Callable[[int, np.ndarray], tuple[object, object]]
 
-#: one tick's row of a :class:`LoopRecord`: c, c', p_cmd, p_applied (x, y each), saturated
-ROW = struct.Struct("9d")
+@dataclass(frozen=True)
+class Feedback:
+    """A generator closing the loop (feedback mode): at tick k the loop calls
+    ``step(window(k), **inputs(k))`` with ``state=`` the measured state (3, 2) added to the
+    inputs, and reads its answer (plan state (3, 2), ZMP command (2,)), which it converts
+    and checks."""
+
+    step: Callable[..., tuple[object, object]]
+    window: Callable[[int], np.ndarray]
+    inputs: Callable[[int], dict]
+
+
 #: the measured state (3, 2) [c, c', c''] handed to a generator, row-major
 STATE = struct.Struct("6d")
 #: the arrays a feedback tick's answer is used as without conversion
@@ -107,7 +121,7 @@ def close_loop(
     reference: Reference,
     plant: Lipm,
     x0: np.ndarray,
-    control: Controller | DcmLaw,
+    control: Feedback | DcmLaw,
     disturbances: Disturbances,
     seed: int,
     start: LoopState | None = None,
@@ -119,7 +133,7 @@ def close_loop(
     ``start``, up to the end or to ``stop_at``: per tick, the kick, the measurement (delay,
     noise), the command, the fall check, the projection and the exact integration.
 
-    control : a :data:`Controller` (feedback mode: the generator) or a :class:`DcmLaw`
+    control : a :class:`Feedback` (feedback mode: the generator) or a :class:`DcmLaw`
     (stabilizer mode, computed here in scalars). Returns the record and the loop state
     where it stopped. Raises GeneratorFailure for a plan that is not a (3, 2) state or a
     command that is not a finite (2,).
@@ -132,12 +146,12 @@ def close_loop(
     (:func:`zmpbench.projection.projector_for`; default the reference's polygons).
 
     The loop's own time per tick (``record.loop_ns``, docs/methods.md#closed-loop): in
-    stabilizer mode over chunks of :data:`TIMED_CHUNK` ticks (:func:`_track`: over its runs
-    and spans), each tick getting its chunk's mean; in feedback mode per tick, from the
-    controller's return to its next call
-    (one clock read each side of the call, no other). Stabilizer mode without noise or
-    delay runs its ticks on the path of :func:`_track`: its unsaturated runs of ticks
-    solved at once (:mod:`zmpbench.linearloop`), the same loop to rounding.
+    stabilizer mode over chunks of :data:`TIMED_CHUNK` ticks, each tick getting its
+    chunk's mean; in feedback mode per tick, from the generator's return to the reading of
+    the next tick's inputs (the window and inputs and the call are not the loop's own
+    time). Stabilizer mode without noise or delay runs its ticks on the path of
+    :func:`zmpbench.linearloop.track` (its unsaturated runs solved at once, each run and
+    span timed as a whole), the same loop to rounding.
     """
     n = reference.n
     ch, sh, wp = plant.transition()
@@ -152,7 +166,7 @@ def close_loop(
     law = control if isinstance(control, DcmLaw) else None
     projector = projector or projector_of(reference)
     if start is None:
-        record = LoopRecord(np.empty((n, 9)), wp2)
+        record = LoopRecord.empty(n, wp2)
         cx, cy = float(x0[0, 0]), float(x0[0, 1])
         vx, vy = float(x0[1, 0]), float(x0[1, 1])
         pxp, pyp = cx - float(x0[2, 0]) / wp2, cy - float(x0[2, 1]) / wp2  # x0's c''
@@ -170,7 +184,7 @@ def close_loop(
     viable_from = n if viable is None else kick_at or 0
     if law is not None and not delay and noise is None and isinstance(projector, SupportProjector):
         plain_to = max(k0, min(last, guided_from, viable_from))  # no guide nor bounds yet
-        (cx, cy, vx, vy, pxp, pyp), k0 = _track(
+        (cx, cy, vx, vy, pxp, pyp), k0 = track(
             record, k0, plain_to, (cx, cy, vx, vy, pxp, pyp), law, projector,
             (ch, shw, wsh), kick_at, (kx, ky),
         )  # fmt: skip
@@ -182,7 +196,8 @@ def close_loop(
         plan, w, gain = law.plan, law.w, law.gain
     else:
         measured_all, put_state = np.empty((n, 3, 2)), STATE.pack_into
-        array, f8 = ndarray, F8
+        array, f8, put_plan, steps = ndarray, F8, PLAN.pack_into, record.step_ns
+        step, window_at, inputs_at = control.step, control.window, control.inputs
     boxes, edges = projector.boxes, projector.edges
     table, put, fall2 = record.table, ROW.pack_into, FALL_M * FALL_M
     clock = time.perf_counter_ns
@@ -241,28 +256,36 @@ def close_loop(
             put_state(measured_all, 48 * k, mx, my, mvx, mvy, max_, may)
             measured = measured_all[k]
             t1 = clock()
-            command, plan = control(k, measured)
             gaps.append(t1 - mark)
+            inputs = inputs_at(k)  # the window and inputs: not the loop's own time
+            inputs["state"] = measured
+            window = window_at(k)
+            t0 = clock()
+            plan, command = step(window, **inputs)
             mark = clock()
-            if not (
-                type(plan) is array and plan.dtype is f8 and plan.shape == (3, 2)
-                and type(command) is array and command.dtype is f8 and command.shape == (2,)
-            ):  # fmt: skip
-                command, plan = _checked(k, command, plan)
-            zx, zy = command.tolist()
+            steps.append(mark - t0)
+            if type(plan) is array and type(command) is array and plan.dtype is command.dtype is f8:
+                plan_rows, zmp = plan.tolist(), command.tolist()
+            else:
+                plan_rows, zmp = _checked(k, command, plan)
+            try:
+                (ox, oy), (qvx, qvy), (qax, qay) = plan_rows
+                zx, zy = zmp
+            except (TypeError, ValueError):  # a float array of another shape
+                _checked(k, command, plan)  # names it
+                raise
             if not (zx - zx == 0.0 and zy - zy == 0.0):  # inf or NaN
                 raise GeneratorFailure(f"tick {k}: the ZMP command {command!r} is not finite")
-            ox, oy = plan.item(0), plan.item(1)
             if (cx - ox) * (cx - ox) + (cy - oy) * (cy - oy) > fall2:
                 record.fall_index = k
                 break
-            record.plans.append(plan)
+            put_plan(table, STRIDE * k + 72, ox, oy, qvx, qvy, qax, qay)
         x_lo, x_hi, y_lo, y_hi = boxes[k]  # the projection: the command, if inside
         if x_lo <= zx <= x_hi and y_lo <= zy <= y_hi:
             px, py, moved = zx, zy, False
         else:
             px, py, moved = halfplane_projection(edges[k], zx, zy)
-        put(table, 72 * k, cx, cy, vx, vy, zx, zy, px, py, moved)
+        put(table, STRIDE * k, cx, cy, vx, vy, zx, zy, px, py, moved)
         dx, dy = cx - px, cy - py
         cx, vx = px + dx * ch + vx * shw, dx * wsh + vx * ch
         cy, vy = py + dy * ch + vy * shw, dy * wsh + vy * ch
@@ -281,99 +304,10 @@ def close_loop(
     return record, LoopState(last, (cx, cy, vx, vy), (pxp, pyp), history, record)
 
 
-def _track(
-    record: LoopRecord,
-    k_from: int,
-    k_to: int,
-    state: tuple,
-    law: DcmLaw,
-    projector: SupportProjector,
-    terms: tuple[float, float, float],
-    kick_at: int | None,
-    kick: tuple[float, float],
-) -> tuple[tuple, int]:
-    """Ticks ``k_from`` to ``k_to`` - 1 of stabilizer mode without noise, delay, guide or
-    viability bounds: :func:`close_loop`'s arithmetic with nothing else per tick (the kick
-    between two runs of ticks). The unsaturated runs of ticks are solved at once
-    (:func:`zmpbench.linearloop.linear_ticks`); from a tick that run stops at, the scalar
-    loop takes a span of ticks (doubling while the next solve stops at once), each span
-    and each run timed as a whole. state : (c_x, c_y, c'_x, c'_y, p_x, p_y) with p the
-    previous tick's applied ZMP; terms : (cosh(wT), sinh(wT) / w, w sinh(wT)).
-    Returns the state and the tick it stopped at (``k_to``, or the fall's)."""
-    cuts = [k_from, k_to]
-    if kick_at is not None and k_from < kick_at < k_to:
-        cuts.insert(1, kick_at)
-    clock = time.perf_counter_ns
-    t_start = clock()
-    k = k_from
-    for a, b in itertools.pairwise(cuts):
-        if a == kick_at and a < b:  # (else the tick is not this run's: the caller's)
-            cx, cy, vx, vy, px, py = state
-            state = (cx, cy, vx + kick[0], vy + kick[1], px, py)
-        k, span = a, TIMED_CHUNK
-        while k < b:
-            state, solved_to = linear_ticks(record, k, b, state, law, projector, terms)
-            if solved_to > k:
-                k, span = solved_to, TIMED_CHUNK
-                t = clock()
-                record.timed(k, t - t_start)
-                t_start = t
-                continue
-            stop = min(b, k + span)
-            state, k, fell = _scalar_ticks(record, k, stop, state, law, projector, terms)
-            span *= 2
-            t = clock()
-            record.timed(k, t - t_start)
-            t_start = t
-            if fell:
-                record.ticks = k
-                return state, k
-    record.ticks = k
-    record.timed(k, clock() - t_start)
-    return state, k
-
-
-def _scalar_ticks(
-    record: LoopRecord,
-    a: int,
-    b: int,
-    state: tuple,
-    law: DcmLaw,
-    projector: SupportProjector,
-    terms: tuple[float, float, float],
-) -> tuple[tuple, int, bool]:
-    """Ticks ``a`` to ``b`` - 1 of :func:`_track` one by one in scalars (the projection and
-    the fall test per tick). Returns the state, the tick it stopped at, and whether that
-    is a fall."""
-    cx, cy, vx, vy, px, py = state
-    ch, shw, wsh = terms
-    w, gain = law.w, law.gain
-    boxes, edges = projector.boxes, projector.edges
-    table, put, fall2 = record.table, ROW.pack_into, FALL_M * FALL_M
-    for k, (qx, qy, xx, xy, fx_lo, fx_hi, fy_lo, fy_hi), (x_lo, x_hi, y_lo, y_hi) in zip(
-        range(a, b), law.tick_rows(a, b), boxes[a:b], strict=True
-    ):
-        zx, zy = qx + gain * (cx + vx / w - xx), qy + gain * (cy + vy / w - xy)
-        if not (fx_lo < cx < fx_hi and fy_lo < cy < fy_hi):
-            ox, oy = law.plan[k, 0].tolist()
-            if (cx - ox) * (cx - ox) + (cy - oy) * (cy - oy) > fall2:
-                record.fall_index = k
-                return (cx, cy, vx, vy, px, py), k, True
-        if x_lo <= zx <= x_hi and y_lo <= zy <= y_hi:
-            px, py, moved = zx, zy, False
-        else:
-            px, py, moved = halfplane_projection(edges[k], zx, zy)
-        put(table, 72 * k, cx, cy, vx, vy, zx, zy, px, py, moved)
-        dx, dy = cx - px, cy - py
-        cx, vx = px + dx * ch + vx * shw, dx * wsh + vx * ch
-        cy, vy = py + dy * ch + vy * shw, dy * wsh + vy * ch
-    return (cx, cy, vx, vy, px, py), b, False
-
-
-def _checked(k: int, command: object, plan: object) -> tuple[np.ndarray, np.ndarray]:
-    """A feedback tick's answer that is not already a float command (2,) and plan (3, 2)
-    (:func:`close_loop` tests that first): both as float arrays, or GeneratorFailure naming
-    what is wrong."""
+def _checked(k: int, command: object, plan: object) -> tuple[list, list]:
+    """A feedback tick's answer that is not a float array plan and an array command
+    (:func:`close_loop` tests that first) as lists of floats (plan (3, 2), command (2,)),
+    or GeneratorFailure naming what is wrong."""
     try:
         plan = np.asarray(plan, dtype=float)
     except (TypeError, ValueError):
@@ -388,7 +322,7 @@ def _checked(k: int, command: object, plan: object) -> tuple[np.ndarray, np.ndar
     command = np.asarray(command, dtype=float)
     if command.shape != (2,):
         raise GeneratorFailure(f"tick {k}: the ZMP command has shape {command.shape}")
-    return command, plan
+    return plan.tolist(), command.tolist()
 
 
 def first_tick_at(t_s: float, dt_s: float) -> int:

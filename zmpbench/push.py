@@ -33,7 +33,7 @@ from zmpbench.loop import (
 )
 from zmpbench.looprecord import FALL_M, DcmLaw, Guide, LoopState
 from zmpbench.plans import FootstepPlan
-from zmpbench.plant import Lipm, close_loop, kick_tick
+from zmpbench.plant import Feedback, Lipm, close_loop, kick_tick
 from zmpbench.projection import projector_for
 from zmpbench.reference import Reference
 from zmpbench.runner import OnlineTicks, run
@@ -309,19 +309,12 @@ class FeedbackKicks(Kicks):
 
     def _loop(self, controller, disturbances, start, stop_at=None, guide=None):
         generator, ticks = controller
-        step, window_at, inputs_at = generator.step, ticks.window, ticks.inputs
-
-        def command(k: int, measured: np.ndarray) -> tuple[object, object]:
-            inputs = inputs_at(k)
-            inputs["state"] = measured
-            plan, zmp = step(window_at(k), **inputs)
-            return zmp, plan  # checked by the loop
-
+        control = Feedback(generator.step, ticks.window, ticks.inputs)
         x0 = self.reference.x0
         projector = projector_for(self.reference, generator)  # a generator's own feet
         ref, plant = self.reference, self.plant
         return close_loop(
-            ref, plant, x0, command, disturbances, 0, start, stop_at, guide, projector
+            ref, plant, x0, control, disturbances, 0, start, stop_at, guide, projector
         )
 
 
