@@ -7,7 +7,9 @@ convention of the README: each constructor argument is checked with
 
 from __future__ import annotations
 
+import faulthandler
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -111,11 +113,12 @@ class Spy(OnlineGenerator):
 
 
 class Faulty(OnlineGenerator):
-    """Misbehaves on purpose at its third tick: raises, returns NaN or sleeps for 60 s."""
+    """Misbehaves on purpose at its third tick: raises, returns NaN, sleeps for 60 s or
+    kills its process with SIGSEGV."""
 
     def __init__(self, mode: str = "raise") -> None:
         super().__init__()
-        check_choice("mode", mode, ("raise", "nan", "sleep", "none"))
+        check_choice("mode", mode, ("raise", "nan", "sleep", "none", "crash"))
         self.mode = mode
 
     def preview(self, model: CartTable) -> int:
@@ -133,6 +136,9 @@ class Faulty(OnlineGenerator):
                 return np.full((3, 2), np.nan), None
             if self.mode == "sleep":
                 time.sleep(60)
+            if self.mode == "crash":  # as a segfault in a native solver would (quietly)
+                faulthandler.disable()
+                os.kill(os.getpid(), signal.SIGSEGV)
         return self.x, None
 
 
@@ -198,7 +204,8 @@ class Standing(OfflineGenerator):
 
 class Logged(OfflineGenerator):
     """Offline, as :class:`Standing`, after ``hold_s`` of sleep; appends to the file ``log``
-    one line per solve: its start and end (monotonic clock [s]) and the CPUs it may run on."""
+        one line per solve: its start and end (monotonic clock [s]), the CPUs it may run on as
+    it starts, and its process."""
 
     def __init__(self, log: str = "", hold_s: float = 0.2) -> None:
         super().__init__()
@@ -206,10 +213,10 @@ class Logged(OfflineGenerator):
 
     def solve(self, zmp: np.ndarray, x0: np.ndarray) -> tuple[np.ndarray, None]:
         start = time.monotonic()
-        time.sleep(self.hold_s)
         cpus = ",".join(map(str, sorted(os.sched_getaffinity(0))))
+        time.sleep(self.hold_s)
         with open(self.log, "a") as fh:
-            fh.write(f"{start} {time.monotonic()} {cpus}\n")
+            fh.write(f"{start} {time.monotonic()} {cpus} {os.getpid()}\n")
         return Standing().solve(zmp, x0)
 
 

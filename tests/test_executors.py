@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from zmpbench import executors
+from zmpbench import cpus, executors
 from zmpbench.bench import Job
 from zmpbench.campaign import Batch, run_batches
 from zmpbench.executors import LocalExecutor, core_split
@@ -299,7 +299,12 @@ def logged_jobs(log, experiment, n, hold_s, **fields):
 def solves(log):
     """(start, end, CPUs) of each solve the Logged double wrote to ``log``, by start."""
     lines = [line.split() for line in Path(log).read_text().splitlines()]
-    return sorted((float(a), float(b), set(map(int, c.split(",")))) for a, b, c in lines)
+    return sorted((float(a), float(b), set(map(int, c.split(",")))) for a, b, c, _ in lines)
+
+
+def processes(log):
+    """The process of each solve the Logged double wrote to ``log``."""
+    return [int(line.split()[3]) for line in Path(log).read_text().splitlines()]
 
 
 def test_timed_jobs_run_one_at_a_time_on_a_core_of_their_own_beside_the_others(
@@ -344,18 +349,18 @@ def test_without_two_separate_cores_timed_jobs_run_alone_after_the_others(
     ("text", "expected"), [("0-1", {0, 1}), ("2,6", {2, 6}), ("0-1,8-9\n", {0, 1, 8, 9})]
 )
 def test_siblings_read_the_kernels_list_of_threads_of_one_core(text, expected, monkeypatch):
-    monkeypatch.setattr(executors, "open", lambda path: io.StringIO(text), raising=False)
-    assert executors.siblings(1) == expected
+    monkeypatch.setattr(cpus, "open", lambda path: io.StringIO(text), raising=False)
+    assert cpus.siblings(1) == expected
 
 
 def test_no_core_of_its_own_where_the_other_cpus_are_its_threads(monkeypatch):
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
-    monkeypatch.setattr(executors, "siblings", lambda cpu: {0, 1})
-    assert executors.core_split() is None
-    monkeypatch.setattr(executors, "siblings", lambda cpu: {cpu})
-    assert executors.core_split() == ({1}, {0})
+    monkeypatch.setattr(cpus, "siblings", lambda cpu: {0, 1})
+    assert cpus.core_split() is None
+    monkeypatch.setattr(cpus, "siblings", lambda cpu: {cpu})
+    assert cpus.core_split() == ({1}, {0})
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {3})
-    assert executors.core_split() is None
+    assert cpus.core_split() is None
 
 
 def test_interference_pairs_each_timed_job_alone_and_beside_in_alternating_order():
@@ -402,3 +407,51 @@ def test_interference_measures_each_chosen_generator_apart():
     groups = groups_of(jobs, ["a", "c"])
     assert list(groups) == ["a", "c"]
     assert groups["a"] == [jobs[0], jobs[2]] and groups["c"] == [jobs[3]]
+
+
+@pytest.fixture
+def small_batches(monkeypatch):
+    """Batches of up to 4 jobs however few jobs there are."""
+    monkeypatch.setattr(executors, "MAX_BATCH", 4)
+    monkeypatch.setattr(executors, "BATCHES_PER_SLOT", 1)
+
+
+def test_a_forked_child_runs_several_jobs_and_a_crash_or_time_out_loses_only_its_own(
+    tmp_path, faulty_registered, logged_registered, small_batches
+):
+    """Jobs share children; a job that kills its child (SIGSEGV) or runs past its limit
+    gets its failed row, and the jobs its child had not started run in other children."""
+    logged = logged_jobs(tmp_path / "log", "sweep", 10, 0.0)
+    faulty = [
+        Job("sweep", "straight-v1:ramped", "test-faulty", {"mode": m}) for m in ("crash", "sleep")
+    ]
+    jobs = logged[:3] + faulty[:1] + logged[3:6] + faulty[1:] + logged[6:]
+    rows = pd.DataFrame(list(LocalExecutor(2, timeout_s=3.0).map_unordered(jobs)))
+    assert len(rows) == len(jobs) == 12
+    by_generator = rows.groupby("generator")["status"].apply(list).to_dict()
+    assert by_generator["test-logged"] == ["ok"] * 10
+    errors = rows.set_index("params").loc[:, "error"]
+    assert "worker process died (exit code -11)" in errors['{"mode": "crash"}']
+    assert "timed out after 3 s" in errors['{"mode": "sleep"}']
+    pids = processes(tmp_path / "log")
+    assert len(pids) == 10 and len(set(pids)) < 10  # children ran several jobs each
+    assert (rows.loc[rows["status"] == "ok", "wall_ms"] > 0).all()
+
+
+def test_a_job_gives_the_same_row_alone_and_after_others_in_one_child(small_batches):
+    """A child that ran other jobs before gives a job the row it gets alone (accuracy)."""
+    jobs = [
+        Job("t", "straight-v1:ramped", "kajita-preview", {"preview_samples": 80}),
+        Job("t", "turn-v1:stepped", "exact"),
+        Job("t", "straight-v1:ramped", "hong-pzcsa", {}, loop="stabilizer"),
+        Job("t", "straight-v1:ramped", "dcm-vrp"),
+    ]
+    together = {r["generator"]: r for r in LocalExecutor(1).map_unordered(jobs)}
+    for job in jobs:
+        alone = next(LocalExecutor(1).map_unordered([job]))
+        row = together[job.generator]
+        assert row["status"] == alone["status"] == "ok"
+        for metric in ("zmp_rms_m", "zmp_max_m", "com_error_max_m"):
+            if metric in alone and alone[metric] == alone[metric]:  # defined (not NaN)
+                scale = 1e-12 * max(1.0, abs(alone[metric]))
+                assert abs(row[metric] - alone[metric]) <= scale, (job.generator, metric)

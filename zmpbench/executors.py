@@ -1,19 +1,25 @@
 """Where benchmark jobs run: local processes (default) or a Dask cluster.
 
-Every job runs in a child process of its own, so that a job that exceeds its time limit
-can be killed, and a generator that crashes the interpreter (a segfault in a native
-solver) only loses its own row. The child is forked from the parent, which has built the
-scenarios' references and exact solutions and imported the generators' packages before
-(:func:`prewarm`), so no child repeats that work; a job marked ``fresh_process`` (memory
-experiments) runs in a fresh interpreter instead, whose peak memory is that of the run
-and what it imports. Both kinds share the ``n_jobs`` slots of :class:`LocalExecutor`.
-A job marked ``exclusive`` (timing experiments) runs one at a time, pinned to a core of
-its own while the other jobs run beside it on the other cores (:func:`core_split`; none
-of them on an SMT sibling of its core), or, where the machine has no such pair of cores,
-alone after the others. Executors yield rows as they finish, in completion order, each
-with the job's wall time as the parent saw it (``wall_ms``: process start-up included),
-how many jobs the executor ran at once (``slots``) and whether a timed job had a core of
-its own beside others (``own_core``); the caller writes each one at once.
+Jobs run in child processes, so that a job that exceeds its time limit can be killed, and
+a generator that crashes the interpreter (a segfault in a native solver) only loses its
+own row. A child is forked from the parent, which has built the scenarios' references
+and exact solutions and imported the generators' packages before (:func:`prewarm`), so no
+child repeats that work. A forked child runs several jobs one after another (up to
+:data:`MAX_BATCH`, fewer as the jobs run out): a fork and its exit cost more than many
+jobs. Its rows come back one by one as each job ends; a job that crashes the child or
+exceeds its limit loses its own row only, and the jobs it had not started are started
+anew in other children. A job marked ``fresh_process`` (memory experiments) runs alone in
+a fresh interpreter instead (:mod:`zmpbench.freshrun`), whose peak memory is that of the
+run and what it imports. All kinds share the ``n_jobs`` slots of :class:`LocalExecutor`.
+A job marked ``exclusive`` (timing experiments) runs alone in its child, one at a time,
+pinned to a core of its own while the other jobs run beside it on the other cores
+(:func:`zmpbench.cpus.core_split`; none of them on an SMT sibling of its core), or, where
+the machine has no such pair of cores, alone after the others. Executors yield rows as
+they finish, in completion order, each with the job's wall time as the parent saw it
+(``wall_ms``: from its child's start, or from the row of the job before it in the same
+child, to its row back), how many jobs the executor ran at once (``slots``) and whether
+a timed job had a core of its own beside others (``own_core``); the caller writes each
+one at once.
 
 This module, and what it imports to run a job, imports neither matplotlib nor pandas.
 """
@@ -23,13 +29,16 @@ from __future__ import annotations
 import os
 import pickle
 import signal
+import struct
 import time
 from collections.abc import Generator, Iterable
 from multiprocessing.connection import wait
 from typing import Any
 
 from zmpbench.bench import Job, evaluate, failed_row, reference_and_exact
+from zmpbench.cpus import core_split
 from zmpbench.errors import MissingDependency
+from zmpbench.freshrun import FreshRun, timed_row
 from zmpbench.optional import import_optional, install_hint
 from zmpbench.results import params_json
 from zmpbench.shared import shared_folder
@@ -37,23 +46,31 @@ from zmpbench.shared import shared_folder
 #: default per-run time limit [s]; the longest built-in run takes a few seconds
 DEFAULT_TIMEOUT_S = 600.0
 
+#: the most jobs one forked child runs, one after another (a fork and its child's exit
+#: cost 30-60 ms of CPU beside a parent holding every package: more than many jobs)
+MAX_BATCH = 16
+#: while jobs are many, each slot's share of them is cut into at least this many children
+BATCHES_PER_SLOT = 8
+
 #: the signals that interrupt a run (Ctrl-C, and SIGTERM: :mod:`zmpbench.campaign`)
 INTERRUPTS = {signal.SIGINT, signal.SIGTERM}
 
 
 class _ForkedRun:
-    """One job in a child made with os.fork (allowed inside daemonic Dask workers, where
-    multiprocessing refuses to start children); the row comes back pickled over a pipe."""
+    """Jobs in a child made with os.fork (allowed inside daemonic Dask workers, where
+    multiprocessing refuses to start children), one after another; each row comes back
+    pickled over a pipe as its job ends, framed by its length. ``job`` is the job running
+    now; after a death (or a kill) ``left`` are the jobs it never started."""
 
-    def __init__(self, job: Job, cpus: set[int] | None = None) -> None:
-        self.job, self.cpus = job, cpus
+    def __init__(self, jobs: list[Job], cpus: set[int] | None = None) -> None:
+        self.jobs, self.cpus, self.left = list(jobs), cpus, []
         self.start = time.monotonic()
         read_fd, write_fd = os.pipe()
         # Ctrl-C and SIGTERM wait until the fork is over: arriving inside os.fork, their
         # exception would be raised in an at-fork callback, whose exceptions Python ignores
         mask = signal.pthread_sigmask(signal.SIG_BLOCK, INTERRUPTS)
         self.pid = os.fork()
-        if self.pid == 0:  # the child: evaluate, send the row, leave without cleanup
+        if self.pid == 0:  # the child: evaluate, send the rows, leave without cleanup
             status = 0
             # an interrupt is the parent's to handle: it kills its children and keeps rows
             signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -63,15 +80,16 @@ class _ForkedRun:
                 os.close(read_fd)
                 if cpus:
                     os.sched_setaffinity(0, cpus)
-                try:
-                    row = evaluate(job)
-                except BaseException as exc:  # evaluate does not raise; guard the pipe
-                    row = failed_row(job, f"worker error: {type(exc).__name__}: {exc}")
-                data = pickle.dumps(row)
-                view = memoryview(data)
-                while view:
-                    view = view[os.write(write_fd, view) :]
-                os.close(write_fd)  # the row is back now, not once this address space is gone
+                for job in self.jobs:
+                    try:
+                        row = evaluate(job)
+                    except BaseException as exc:  # evaluate does not raise; guard the pipe
+                        row = failed_row(job, f"worker error: {type(exc).__name__}: {exc}")
+                    data = pickle.dumps(row)
+                    view = memoryview(FRAME.pack(len(data)) + data)
+                    while view:
+                        view = view[os.write(write_fd, view) :]
+                os.close(write_fd)  # the rows are back now, not once this address space is gone
             except BaseException:
                 status = 1
             finally:
@@ -84,26 +102,41 @@ class _ForkedRun:
             self.kill()
             raise
 
+    @property
+    def job(self) -> Job:
+        return self.jobs[0]
+
+    @property
+    def done(self) -> bool:
+        """Every job's row collected (or the child gone)."""
+        return not self.jobs
+
     def fileno(self) -> int:
         return self.fd
 
-    def collect(self) -> dict[str, Any]:
-        """The row; a child that sent one is reaped later (:func:`_reap`): its exit tears
-        down its copy of the parent's memory (10-20 ms here)."""
-        chunks = []
-        while chunk := os.read(self.fd, 1 << 16):
-            chunks.append(chunk)
-        os.close(self.fd)
+    def collect(self) -> tuple[Job, dict[str, Any]]:
+        """The running job and its row, the next job's clock started; a child that sent
+        its last row is reaped later (:func:`_reap`): its exit tears down its copy of the
+        parent's memory (10-20 ms here). A child that died: the job's failed row."""
+        job = self.jobs.pop(0)
+        size = _read(self.fd, FRAME.size)
+        data = _read(self.fd, FRAME.unpack(size)[0]) if len(size) == FRAME.size else b""
         try:
-            row = pickle.loads(b"".join(chunks))
+            row = pickle.loads(data)
         except Exception:
+            os.close(self.fd)
             _, status = os.waitpid(self.pid, 0)
             code = os.waitstatus_to_exitcode(status)
-            row = failed_row(self.job, f"worker process died (exit code {code})")
+            row = failed_row(job, f"worker process died (exit code {code})")
+            self.left, self.jobs = self.jobs, []
         else:
-            _EXITING.append(self.pid)
-            _reap(block=False)
-        return _timed(row, self.start)
+            if not self.jobs:
+                os.close(self.fd)
+                _EXITING.append(self.pid)
+                _reap(block=False)
+        row = timed_row(row, self.start)
+        self.start = time.monotonic()
+        return job, row
 
     def kill(self) -> None:
         try:
@@ -112,6 +145,20 @@ class _ForkedRun:
             pass
         os.waitpid(self.pid, 0)
         os.close(self.fd)
+        self.left, self.jobs = self.jobs[1:], []
+
+
+#: the length prefix of a row on a forked child's pipe
+FRAME = struct.Struct("<Q")
+
+
+def _read(fd: int, size: int) -> bytes:
+    """``size`` bytes from ``fd``, or fewer at its end."""
+    chunks, left = [], size
+    while left and (chunk := os.read(fd, min(left, 1 << 20))):
+        chunks.append(chunk)
+        left -= len(chunk)
+    return b"".join(chunks)
 
 
 #: children that sent their row and are exiting, not reaped yet
@@ -129,67 +176,12 @@ def _reap(block: bool) -> None:
             _EXITING.remove(pid)
 
 
-class _FreshRun:
-    """One job in a fresh interpreter (``python -m zmpbench.executors``): the pickled job
-    on its stdin, the pickled row, with its peak memory, on its stdout."""
-
-    def __init__(self, job: Job, cpus: set[int] | None = None) -> None:
-        import subprocess
-        import sys
-        import tempfile
-
-        self.job, self.cpus = job, cpus
-        self.start = time.monotonic()
-        self.stderr = tempfile.TemporaryFile()  # a pipe could fill up and block the child
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "zmpbench.executors"],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=self.stderr,
-            start_new_session=True,  # Ctrl-C is the parent's; it stops the child
-        )
-        try:
-            self.proc.stdin.write(pickle.dumps(job))
-            self.proc.stdin.close()
-        except BrokenPipeError:  # died at start: collect() reports how
-            pass
-        self.fd = self.proc.stdout.fileno()
-        if cpus:  # before its imports are over: start-up takes far longer than this
-            try:
-                os.sched_setaffinity(self.proc.pid, cpus)
-            except OSError:  # died at start: collect() reports how
-                pass
-
-    def fileno(self) -> int:
-        return self.fd
-
-    def collect(self) -> dict[str, Any]:
-        data = self.proc.stdout.read()
-        self.proc.stdout.close()
-        code = self.proc.wait()
-        try:
-            row = pickle.loads(data)
-        except Exception:
-            self.stderr.seek(0)
-            tail = self.stderr.read().decode(errors="replace").strip().splitlines()[-1:]
-            row = failed_row(
-                self.job,
-                f"interpreter exited with {code}: {tail[0] if tail else 'no output'}",
-            )
-        self.stderr.close()
-        return _timed(row, self.start)
-
-    def kill(self) -> None:
-        self.proc.kill()
-        self.proc.wait()
-        self.proc.stdout.close()
-        self.stderr.close()
-
-
-def _timed(row: dict[str, Any], start: float) -> dict[str, Any]:
-    """``row`` with the job's wall time [ms] from its process's start to its row back."""
-    row["wall_ms"] = (time.monotonic() - start) * 1e3
-    return row
+def _repin(run: _ForkedRun | FreshRun, cpus: set[int]) -> None:
+    """Let a running child use ``cpus`` (gone already: nothing to do)."""
+    try:
+        os.sched_setaffinity(run.pid if isinstance(run, _ForkedRun) else run.proc.pid, cpus)
+    except OSError:
+        pass
 
 
 class LocalExecutor:
@@ -215,7 +207,7 @@ class LocalExecutor:
         timed = [j for j in reversed(pending) if j.exclusive]
         rest = [j for j in reversed(pending) if not j.exclusive]
         split = core_split() if timed and rest and self.n_jobs > 1 else None
-        running: list[_ForkedRun | _FreshRun] = []
+        running: list[_ForkedRun | FreshRun] = []
         parent_cpus = os.sched_getaffinity(0) if split else None
         try:
             if split:  # the parent too stays off the timed core while timed jobs remain
@@ -223,31 +215,36 @@ class LocalExecutor:
             while timed or rest or running:
                 timing = any(r.job.exclusive for r in running)
                 if timed and not timing and (split or not (rest or running)):
-                    running.append(self._start(timed.pop(), split[0] if split else None))
+                    running.append(self._start([timed.pop()], split[0] if split else None))
                     timing = True
                 beside = split is not None and bool(timed or timing)
                 if parent_cpus is not None and not beside:  # the timed jobs are over
                     os.sched_setaffinity(0, parent_cpus)
+                    for run in running:  # children with jobs left: every CPU now
+                        _repin(run, parent_cpus)
                     parent_cpus = None
                 # beside a timed job, the other slots; without a split, none
                 free = (
                     self.n_jobs - (1 if beside else 0) - sum(not r.job.exclusive for r in running)
                 )
                 while rest and free > 0 and not (timing and not split):
-                    running.append(self._start(rest.pop(), split[1] if beside else None))
+                    running.append(self._start(self._batch(rest), split[1] if beside else None))
                     free -= 1
                 deadline = min(r.start for r in running) + self.timeout_s
                 for run in wait(running, timeout=max(0.0, deadline - time.monotonic())):
-                    running.remove(run)
-                    yield self._annotated(run, run.collect(), split)
+                    job, row = run.collect()
+                    if run.done:
+                        running.remove(run)
+                        rest.extend(reversed(run.left))  # a child's death: started anew
+                    yield self._annotated(job, row, split)
                 now = time.monotonic()
                 for run in [r for r in running if now - r.start >= self.timeout_s]:
                     running.remove(run)
+                    job = run.job
                     run.kill()
-                    failed = failed_row(
-                        run.job, f"timed out after {self.timeout_s:g} s (--timeout)"
-                    )
-                    yield self._annotated(run, failed, split)
+                    rest.extend(reversed(run.left))
+                    failed = failed_row(job, f"timed out after {self.timeout_s:g} s (--timeout)")
+                    yield self._annotated(job, failed, split)
         finally:  # interrupted: stop the children still running
             for run in running:
                 run.kill()
@@ -255,46 +252,31 @@ class LocalExecutor:
             if parent_cpus is not None:
                 os.sched_setaffinity(0, parent_cpus)
 
-    def _start(self, job: Job, cpus: set[int] | None) -> _ForkedRun | _FreshRun:
-        fresh = self.fresh_all or job.fresh_process
-        return _FreshRun(job, cpus) if fresh else _ForkedRun(job, cpus)
+    def _batch(self, rest: list[Job]) -> list[Job]:
+        """The next jobs of ``rest`` (a stack) for one forked child: up to
+        :data:`MAX_BATCH` that share it, fewer as the jobs run out (the last ones one
+        each, so that the slots end together), one where a job runs in a fresh
+        interpreter."""
+        size = max(1, min(MAX_BATCH, len(rest) // (BATCHES_PER_SLOT * self.n_jobs)))
+        batch = [rest.pop()]
+        while len(batch) < size and rest and not self._fresh(batch[0]):
+            if self._fresh(rest[-1]):
+                break
+            batch.append(rest.pop())
+        return batch
 
-    def _annotated(self, run, row: dict[str, Any], split) -> dict[str, Any]:
+    def _fresh(self, job: Job) -> bool:
+        return self.fresh_all or job.fresh_process
+
+    def _start(self, jobs: list[Job], cpus: set[int] | None) -> _ForkedRun | FreshRun:
+        return FreshRun(jobs[0], cpus) if self._fresh(jobs[0]) else _ForkedRun(jobs, cpus)
+
+    def _annotated(self, job: Job, row: dict[str, Any], split) -> dict[str, Any]:
         """``row`` with its ``slots`` (1: a timed job alone) and ``own_core``."""
-        own = run.job.exclusive and split is not None
-        row["slots"] = self.n_jobs if own or not run.job.exclusive else 1
+        own = job.exclusive and split is not None
+        row["slots"] = self.n_jobs if own or not job.exclusive else 1
         row["own_core"] = True if own else None
         return row
-
-
-def core_split() -> tuple[set[int], set[int]] | None:
-    """A core for timed jobs and the CPUs other jobs may use beside it: this process's
-    CPUs but the timed one and its SMT siblings (hyperthreads, which share its core's
-    execution units); None where none is left (one CPU, or two threads of one core) or
-    the platform cannot pin processes (not Linux): timed jobs then run alone."""
-    if not hasattr(os, "sched_getaffinity"):
-        return None
-    cpus = sorted(os.sched_getaffinity(0))
-    if len(cpus) < 2:
-        return None
-    timed = cpus[-1]
-    others = set(cpus) - siblings(timed) - {timed}
-    return ({timed}, others) if others else None
-
-
-def siblings(cpu: int) -> set[int]:
-    """The CPUs sharing a physical core with ``cpu``, itself included (kernel topology)."""
-    path = f"/sys/devices/system/cpu/cpu{cpu}/topology/thread_siblings_list"
-    try:
-        with open(path) as fh:
-            text = fh.read().strip()
-    except OSError:
-        return {cpu}
-    out: set[int] = set()
-    for part in filter(None, text.split(",")):
-        lo, _, hi = part.partition("-")
-        out.update(range(int(lo), int(hi or lo) + 1))
-    return out or {cpu}
 
 
 def evaluate_with_timeout(job: Job, timeout_s: float = DEFAULT_TIMEOUT_S) -> dict[str, Any]:
@@ -386,35 +368,3 @@ class FreshProcessExecutor(LocalExecutor):
 
     def __init__(self, timeout_s: float = DEFAULT_TIMEOUT_S, n_jobs: int = 1) -> None:
         super().__init__(n_jobs, timeout_s, fresh_all=True)
-
-
-def peak_rss_mb() -> float:
-    """This process's peak resident memory [MB]. On Linux the high-water mark of its own
-    address space (``VmHWM``): ``ru_maxrss`` would carry over the peak of the parent a
-    fresh interpreter was started from (exec keeps it), not this run's."""
-    import resource
-    import sys
-
-    try:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB; bytes on macOS
-    return peak / (1024.0**2 if sys.platform == "darwin" else 1024.0)
-
-
-def _fresh_main() -> None:
-    """Entry of a fresh interpreter: a pickled Job on stdin, the pickled row on stdout."""
-    import sys
-
-    job = pickle.loads(sys.stdin.buffer.read())
-    row = evaluate(job)
-    row["peak_rss_mb"] = peak_rss_mb()
-    sys.stdout.buffer.write(pickle.dumps(row))
-
-
-if __name__ == "__main__":
-    _fresh_main()

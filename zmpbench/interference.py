@@ -26,7 +26,8 @@ from dataclasses import replace
 import numpy as np
 
 from zmpbench.bench import Job, evaluate
-from zmpbench.executors import core_split, prewarm
+from zmpbench.cpus import core_split
+from zmpbench.executors import prewarm
 from zmpbench.experiments import find_experiments_dir, load_experiment
 
 #: the measures compared, beside over alone
