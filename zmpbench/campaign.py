@@ -330,7 +330,7 @@ def run_batches(
         if keep is not None and not summary.interrupted:
             rows = store.read()
             kept = keep(rows)
-            if len(kept) < len(rows):
+            if not kept.index.equals(rows.index):  # rows dropped, or put in order
                 store.write(kept)
     summary.wall_s = time.perf_counter() - t0
     return summary

@@ -121,17 +121,23 @@ def defined_measurements(experiments: list[Experiment]) -> set[str]:
 
 
 def keep_defined(experiments: list[Experiment]) -> Callable[[pd.DataFrame], pd.DataFrame]:
-    """What a run leaves in its results file: of the rows of ``experiments``, the newest of
-    each run they define (:func:`zmpbench.report.rows_used`); every other row."""
+    """What a run leaves in its results file: of the rows of ``experiments`` (the folder's),
+    the newest of each run they define (:func:`zmpbench.report.rows_used`), in the order
+    they define their runs, not the order the runs finished in (which the scheduling
+    decides; the report draws rows in file order); every other row where it was."""
     from zmpbench.report import rows_used
 
     names = {e.name for e in experiments}
     defined = defined_measurements(experiments)
+    rank = {job.key: i for i, job in enumerate(j for e in experiments for j in e.jobs)}
 
     def keep(rows: pd.DataFrame) -> pd.DataFrame:
         ours = rows["experiment"].isin(names)
         used = rows_used(rows[ours], defined)
-        return rows.loc[sorted({*used.index, *rows.index[~ours]})]
+        index = sorted({*used.index, *rows.index[~ours]})
+        mine = [i for i in index if ours[i]]
+        ordered = iter(sorted(mine, key=lambda i: rank.get(rows.at[i, "run_key"], len(rank))))
+        return rows.loc[[next(ordered) if ours[i] else i for i in index]]
 
     return keep
 
