@@ -343,7 +343,11 @@ def test_kkt_point_is_the_minimiser_and_rejects_a_wrong_guess(seed):
     assert (blind is None) == (len(point.active) > 0)
 
 
-@pytest.mark.parametrize("mpc_dt_s, horizon", [(0.1, 20), (0.1, 30), (0.05, 60)])
+@pytest.mark.parametrize(
+    ("mpc_dt_s", "horizon"),
+    # the 60-step QP every tick takes a minute: a long run, with the benchmark ones
+    [(0.1, 20), (0.1, 30), pytest.param(0.05, 60, marks=pytest.mark.benchmark)],
+)
 def test_osqp_agrees_with_quadprog_at_long_horizons(model, mpc_dt_s, horizon):
     """2.0 and 3.0 s horizons, every tick solved (no shortcut), support rows active:
     OSQP's checked answers drive the CoM within 0.1 mm of quadprog's, or are failed ticks
