@@ -164,8 +164,9 @@ def closed_loop_blocks(closed: pd.DataFrame, opened: pd.DataFrame) -> list[Block
             f" Over the open-loop run of the same generator, the closed loop adds {parts}: "
             "in stabilizer mode the loop's whole time per tick (its pattern is the open-loop "
             "run): its unsaturated runs of ticks solved at once, the others stepped one by "
-            "one, and the series written at the end; in feedback mode the time per tick outside the generator's calls less "
-            "that of an open-loop run of the same generator right after it (whose runner "
+            "one, and the series written at the end; in feedback mode the time per tick "
+            "outside the generator's calls less that of an open-loop run of the same "
+            "generator right after it (whose runner "
             "also cuts each tick's window and inputs and checks and stores each answer), "
             "medians over the repeats."
         )
