@@ -179,7 +179,7 @@ def _reap(block: bool) -> None:
 def _repin(run: _ForkedRun | FreshRun, cpus: set[int]) -> None:
     """Let a running child use ``cpus`` (gone already: nothing to do)."""
     try:
-        os.sched_setaffinity(run.pid if isinstance(run, _ForkedRun) else run.proc.pid, cpus)
+        os.sched_setaffinity(run.pid, cpus)
     except OSError:
         pass
 
@@ -259,9 +259,7 @@ class LocalExecutor:
         interpreter."""
         size = max(1, min(MAX_BATCH, len(rest) // (BATCHES_PER_SLOT * self.n_jobs)))
         batch = [rest.pop()]
-        while len(batch) < size and rest and not self._fresh(batch[0]):
-            if self._fresh(rest[-1]):
-                break
+        while len(batch) < size and rest and not (self._fresh(batch[0]) or self._fresh(rest[-1])):
             batch.append(rest.pop())
         return batch
 

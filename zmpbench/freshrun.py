@@ -36,10 +36,10 @@ class FreshRun:
             self.proc.stdin.close()
         except BrokenPipeError:  # died at start: collect() reports how
             pass
-        self.fd = self.proc.stdout.fileno()
+        self.pid, self.fd = self.proc.pid, self.proc.stdout.fileno()
         if cpus:  # before its imports are over: start-up takes far longer than this
             try:
-                os.sched_setaffinity(self.proc.pid, cpus)
+                os.sched_setaffinity(self.pid, cpus)
             except OSError:  # died at start: collect() reports how
                 pass
 

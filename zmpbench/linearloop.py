@@ -62,6 +62,22 @@ def tick_matrix(law: DcmLaw, terms: tuple[float, float, float]) -> tuple[np.ndar
     return M, np.array([1.0 - ch, -wsh])
 
 
+def triangular_basis(
+    law: DcmLaw, terms: tuple[float, float, float]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(Q, T, Q^T b) of the tick's (M, b) (:func:`tick_matrix`, :func:`schur_2x2`), or None
+    where M has complex modes, or two so close that its triangular form is not exact to
+    rounding: then every tick is stepped."""
+    M, b = tick_matrix(law, terms)
+    basis = schur_2x2(M)
+    if basis is None:
+        return None
+    Q, T = basis
+    if abs(T[1, 0]) > 64 * EPS * np.abs(M).max():  # a near-double root: not triangular
+        return None
+    return Q, T, Q.T @ b
+
+
 def linear_ticks(
     record: LoopRecord,
     k: int,
@@ -69,22 +85,16 @@ def linear_ticks(
     state: tuple,
     law: DcmLaw,
     projector: SupportProjector,
-    terms: tuple[float, float, float],
+    basis: tuple[np.ndarray, np.ndarray, np.ndarray],
 ) -> tuple[tuple, int]:
-    """Ticks ``k`` to ``k_to`` - 1 solved at once, kept up to the first whose command
-    leaves its polygon or whose CoM leaves its fall square (that tick is the scalar
-    loop's), and written to ``record``. state : (c_x, c_y, c'_x, c'_y, p_x, p_y) at tick
-    k, p the previous tick's applied ZMP. Returns the state at the first tick not kept
-    and that tick (``k`` if none is: also where M has complex modes, or two so close that
-    its triangular form is not exact to rounding)."""
-    M, b = tick_matrix(law, terms)
-    basis = schur_2x2(M)
-    if basis is None or k_to <= k:
+    """Ticks ``k`` to ``k_to`` - 1 solved at once in ``basis`` (:func:`triangular_basis`),
+    kept up to the first whose command leaves its polygon or whose CoM leaves its fall
+    square (that tick is the scalar loop's), and written to ``record``. state : (c_x,
+    c_y, c'_x, c'_y, p_x, p_y) at tick k, p the previous tick's applied ZMP. Returns the
+    state at the first tick not kept and that tick (``k`` if none is)."""
+    if k_to <= k:
         return state, k
-    Q, T = basis
-    if abs(T[1, 0]) > 64 * EPS * np.abs(M).max():  # a near-double root: not triangular
-        return state, k
-    beta = Q.T @ b
+    Q, T, beta = basis
     cx, cy, vx, vy, px, py = state
     z0 = Q.T @ np.array([[cx, cy], [vx, vy]])  # rows: the two coordinates, columns: axes
     p_plan, xi_plan, square = law.arrays
@@ -135,6 +145,7 @@ def track(
     cuts = [k_from, k_to]
     if kick_at is not None and k_from < kick_at < k_to:
         cuts.insert(1, kick_at)
+    basis = triangular_basis(law, terms)
     clock = time.perf_counter_ns
     t_start = clock()
     k = k_from
@@ -144,7 +155,9 @@ def track(
             state = (cx, cy, vx + kick[0], vy + kick[1], px, py)
         k, span = a, TIMED_CHUNK
         while k < b:
-            state, solved_to = linear_ticks(record, k, b, state, law, projector, terms)
+            solved_to = k
+            if basis is not None:
+                state, solved_to = linear_ticks(record, k, b, state, law, projector, basis)
             if solved_to > k:
                 k, span = solved_to, TIMED_CHUNK
                 t = clock()

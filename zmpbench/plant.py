@@ -197,6 +197,7 @@ def close_loop(
     else:
         measured_all, put_state = np.empty((n, 3, 2)), STATE.pack_into
         array, f8, put_plan, steps = ndarray, F8, PLAN.pack_into, record.step_ns
+        after_row = ROW.size  # the plan's bytes follow the row's
         step, window_at, inputs_at = control.step, control.window, control.inputs
     boxes, edges = projector.boxes, projector.edges
     table, put, fall2 = record.table, ROW.pack_into, FALL_M * FALL_M
@@ -279,7 +280,7 @@ def close_loop(
             if (cx - ox) * (cx - ox) + (cy - oy) * (cy - oy) > fall2:
                 record.fall_index = k
                 break
-            put_plan(table, STRIDE * k + 72, ox, oy, qvx, qvy, qax, qay)
+            put_plan(table, STRIDE * k + after_row, ox, oy, qvx, qvy, qax, qay)
         x_lo, x_hi, y_lo, y_hi = boxes[k]  # the projection: the command, if inside
         if x_lo <= zx <= x_hi and y_lo <= zy <= y_hi:
             px, py, moved = zx, zy, False
