@@ -317,6 +317,28 @@ def test_a_feedback_answer_is_read_as_it_was_at_its_tick(ramped, answer):
     assert np.ptp(other.plan_com[:, 0, 0]) > 0.1  # the plan moves: not one tick's repeated
 
 
+def test_a_generator_receiving_more_than_the_state_gets_the_same_loop(ramped):
+    """The loop calls a generator that receives the state alone with ``state=`` only, and
+    one that receives more through its inputs: a generator that ignores the support it
+    also receives runs the same loop, open and closed, to rounding."""
+    from tests.doubles import DcmFeedback
+
+    class AlsoSupport(DcmFeedback):
+        receives = frozenset({"state", "support"})
+
+        def step(self, window, state=None, support=None):
+            assert support is not None  # handed through the inputs
+            return super().step(window, state=state)
+
+    kick = parse_disturbances(["kick@6.1:0.2,0"])
+    for loop, disturbances in (("open", None), ("feedback", kick)):
+        alone = run_loop(DcmFeedback(), ramped, None, loop, disturbances)
+        more = run_loop(AlsoSupport(), ramped, None, loop, disturbances)
+        assert alone.ok and more.ok and len(alone.com) == len(more.com) == ramped.n
+        scale = 1.0 + np.abs(alone.com).max()
+        assert np.abs(more.com - alone.com).max() <= 1e-12 * scale
+
+
 def test_check_generator_checks_feedback_where_declared():
     from tests.doubles import DcmFeedback
     from zmpbench.testing import check_feedback_on_own_states, generator_checks

@@ -214,7 +214,7 @@ def _feedback(
         start = time.perf_counter_ns()
         plant = Lipm.of(model, disturbances.height_m)
         projector = projector_for(reference, generator)  # a generator's own feet, if any
-        control = Feedback(generator.step, ticks.window, ticks.inputs)
+        control = Feedback.of(generator, ticks)
         record, _ = close_loop(
             reference, plant, reference.x0, control, disturbances, seed, projector=projector
         )

@@ -104,11 +104,18 @@ class Feedback:
     """A generator closing the loop (feedback mode): at tick k the loop calls
     ``step(window(k), **inputs(k))`` with ``state=`` the measured state (3, 2) added to the
     inputs, and reads its answer (plan state (3, 2), ZMP command (2,)), which it converts
-    and checks."""
+    and checks. ``inputs`` None: the generator receives the state alone, and the loop calls
+    ``step(window(k), state=...)`` without building the inputs (:meth:`of`)."""
 
     step: Callable[..., tuple[object, object]]
     window: Callable[[int], np.ndarray]
-    inputs: Callable[[int], dict]
+    inputs: Callable[[int], dict] | None
+
+    @classmethod
+    def of(cls, generator, ticks) -> Feedback:
+        """``generator``'s feedback on its :class:`zmpbench.runner.OnlineTicks`."""
+        state_alone = not (ticks.support or ticks.plan)
+        return cls(generator.step, ticks.window, None if state_alone else ticks.inputs)
 
 
 #: the measured state (3, 2) [c, c', c''] handed to a generator, row-major
@@ -258,11 +265,15 @@ def close_loop(
             measured = measured_all[k]
             t1 = clock()
             gaps.append(t1 - mark)
-            inputs = inputs_at(k)  # the window and inputs: not the loop's own time
-            inputs["state"] = measured
-            window = window_at(k)
-            t0 = clock()
-            plan, command = step(window, **inputs)
+            window = window_at(k)  # the window and inputs: not the loop's own time
+            if inputs_at is None:
+                t0 = clock()
+                plan, command = step(window, state=measured)
+            else:
+                inputs = inputs_at(k)
+                inputs["state"] = measured
+                t0 = clock()
+                plan, command = step(window, **inputs)
             mark = clock()
             steps.append(mark - t0)
             if type(plan) is array and type(command) is array and plan.dtype is command.dtype is f8:

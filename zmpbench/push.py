@@ -309,7 +309,7 @@ class FeedbackKicks(Kicks):
 
     def _loop(self, controller, disturbances, start, stop_at=None, guide=None):
         generator, ticks = controller
-        control = Feedback(generator.step, ticks.window, ticks.inputs)
+        control = Feedback.of(generator, ticks)
         x0 = self.reference.x0
         projector = projector_for(self.reference, generator)  # a generator's own feet
         ref, plant = self.reference, self.plant

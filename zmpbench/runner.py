@@ -382,29 +382,28 @@ def _run_online(
 ) -> tuple[np.ndarray, np.ndarray | None, float]:
     """The ticks: (each call's time [s], the claimed ZMPs or None, the loop's own time
     besides the calls [s], read from one clock reading either side of the loop)."""
-    n = ticks.reference.n
-    step_s = np.empty(n)
-    claimed = np.full((n, 2), np.nan)
-    has_claim = True
     reference = ticks.reference
+    n = reference.n
+    step_s, claimed, has_claim = np.empty(n), np.full((n, 2), np.nan), True
     generator.reset(reference.x0.copy(), reference.zmp[0].copy())
-    clock = time.perf_counter_ns
-    step = generator.step
+    clock, step, ndarray = time.perf_counter_ns, generator.step, np.ndarray
     window_at, inputs_at = ticks.window, ticks.inputs
     plain = not ticks.receives
-    ndarray = np.ndarray
+    state_alone = not (plain or ticks.support or ticks.plan)  # state=None, no other input
     start = clock()
     for k in range(n):
         window = window_at(k)
         if plain:
             t0 = clock()
             state, zmp = step(window)
-            step_s[k] = clock() - t0
+        elif state_alone:  # the closed loop's feedback mode calls it so too
+            t0 = clock()
+            state, zmp = step(window, state=None)
         else:
             inputs = inputs_at(k)
             t0 = clock()
             state, zmp = step(window, **inputs)
-            step_s[k] = clock() - t0
+        step_s[k] = clock() - t0
         if type(state) is not ndarray or state.shape != (3, 2):  # the usual answer: no call
             check_tick(k, state)
         com[k] = state
