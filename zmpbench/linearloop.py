@@ -11,12 +11,12 @@ tick (terms ch = cosh(w_p T), shw = sinh(w_p T) / w_p, wsh = w_p sinh(w_p T)):
 
 The recurrence is solved in a real Schur basis of M, an orthogonal change of coordinates
 (no loss of conditioning) in which M is upper triangular: two first-order recurrences,
-each one ``scipy.signal.lfilter`` over the ticks, both axes at once. The ticks whose
-command leaves its polygon or whose CoM leaves its square are then found at once; the
-ticks before the first of them are kept, and :func:`track` steps on one tick at a time
-from it (the projection and the fall test of each) before it solves again. The result is
-that of :func:`zmpbench.plant.close_loop` stepping every tick, to rounding: the same
-recurrence, summed in another order.
+each one a linear filter over the ticks (:func:`zmpbench.filters.lfilter`), both axes at
+once. The ticks whose command leaves its polygon or whose CoM leaves its square are then
+found at once; the ticks before the first of them are kept, and :func:`track` steps on
+one tick at a time from it (the projection and the fall test of each) before it solves
+again. The result is that of :func:`zmpbench.plant.close_loop` stepping every tick, to
+rounding: the same recurrence, summed in another order.
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ import math
 import time
 
 import numpy as np
-import scipy.signal
 
+from zmpbench.filters import lfilter
 from zmpbench.looprecord import FALL_M, ROW, STRIDE, TIMED_CHUNK, DcmLaw, LoopRecord
 from zmpbench.projection import SupportProjector, halfplane_projection
 
@@ -101,9 +101,9 @@ def linear_ticks(
     r = p_plan[k:k_to] - law.gain * xi_plan[k:k_to]  # (m, 2)
     # the second coordinate alone, then the first driven by it: y[j] = lam y[j-1] + u[j]
     u = np.concatenate([z0[1:2], beta[1] * r])
-    z2 = scipy.signal.lfilter([1.0], [1.0, -T[1, 1]], u, axis=0)
+    z2 = lfilter([1.0], [1.0, -T[1, 1]], u)
     u = np.concatenate([z0[0:1], T[0, 1] * z2[:-1] + beta[0] * r])
-    z1 = scipy.signal.lfilter([1.0], [1.0, -T[0, 0]], u, axis=0)
+    z1 = lfilter([1.0], [1.0, -T[0, 0]], u)
     c, v = Q[0, 0] * z1 + Q[0, 1] * z2, Q[1, 0] * z1 + Q[1, 1] * z2  # (m + 1, 2) each
     p = p_plan[k:k_to] + law.gain * (c[:-1] + v[:-1] / law.w - xi_plan[k:k_to])
     normals, offsets = projector.halfplanes

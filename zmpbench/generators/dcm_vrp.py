@@ -62,8 +62,8 @@ import math
 from typing import ClassVar, NamedTuple
 
 import numpy as np
-import scipy.signal
 
+from zmpbench.filters import lfilter
 from zmpbench.generators.base import OnlineGenerator
 from zmpbench.model import CartTable
 from zmpbench.params import check_choice, check_positive
@@ -124,7 +124,7 @@ def plan_dcm(coef: IntervalCoefficients, zmp: np.ndarray) -> np.ndarray:
     rev = np.asarray(zmp, dtype=float)[::-1]
     b, den = [coef.beta0, coef.beta1], [1.0, -coef.a]
     zi = ((1.0 - coef.beta0) * rev[0])[None, :]  # makes the first output rev[0]
-    xi, _ = scipy.signal.lfilter(b, den, rev, axis=0, zi=zi)
+    xi = lfilter(b, den, rev, zi=zi)
     return xi[::-1]
 
 

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-import scipy.signal
 
+from zmpbench.filters import lfilter
 from zmpbench.generators.base import OfflineGenerator
 from zmpbench.model import CartTable
 
@@ -46,13 +46,13 @@ def exact_com(model: CartTable, zmp: np.ndarray) -> tuple[np.ndarray, np.ndarray
     modes = np.empty((2, n, k))
     # stable mode, forward: xi(k) = lam xi(k-1) + beta1 p(k) + beta0 p(k-1); steady at 0
     ls, (b0s, b1s) = lam[0], beta[0]
-    modes[0] = scipy.signal.lfilter([b1s, b0s], [1.0, -ls], rel, axis=0)
+    modes[0] = lfilter([b1s, b0s], [1.0, -ls], rel)
     # unstable mode, backward: xi(k) = (xi(k+1) - beta0 p(k) - beta1 p(k+1)) / lam_u
     lu, (b0u, b1u) = lam[1], beta[1]
     rev = rel[::-1]
     steady = (b0u + b1u) * rev[0] / (1.0 - lu)
     zi = (steady - (-b0u / lu) * rev[0])[None, :]  # lfilter state for a steady start
-    back = scipy.signal.lfilter([-b0u / lu, -b1u / lu], [1.0, -1.0 / lu], rev, axis=0, zi=zi)[0]
+    back = lfilter([-b0u / lu, -b1u / lu], [1.0, -1.0 / lu], rev, zi=zi)
     modes[1] = back[::-1]
     y = np.einsum("ij,jnk->nik", V, modes)  # (n, 2, k): [v, a]
     states = np.empty((n, 3, k))

@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
+from zmpbench.filters import lfilter, ss2tf
 from zmpbench.generators.linear import LinearPreviewGenerator, RowSpace
 from zmpbench.model import CartTable
 from zmpbench.params import check_positive
@@ -67,7 +67,7 @@ def design_pzcsa(model: CartTable, m: int, r: float, unit_dc_gain: bool = False)
     K = np.linalg.solve(np.array([[r]]) + B.T @ P @ B, B.T @ P @ A)
     A_cl = A - B @ K
     K1 = 1.0 / float((C @ np.linalg.solve(np.eye(3) - A_cl, B))[0, 0])
-    num, den = scipy.signal.ss2tf(A_cl, B * K1, C, np.zeros((1, 1)))
+    num, den = ss2tf(A_cl, B * K1, C)
     num = num[0]
     if abs(num[0]) > 1e-12 * np.abs(num).max():
         raise ValueError("closed loop has a direct feedthrough; expected a one-sample delay")
@@ -85,9 +85,9 @@ def design_pzcsa(model: CartTable, m: int, r: float, unit_dc_gain: bool = False)
 def pzcsa_batch(model: CartTable, design: PzcsaDesign, zmp: np.ndarray) -> np.ndarray:
     """Vectorised PZCSA over a whole reference: CoM states (n, 3, 2), start at rest.
 
-    The same filter chain as the online generator, computed with convolutions and
-    ``scipy.signal.lfilter`` instead of a state recursion (used to cross-check the online
-    path and for long runs). The reference is padded with its last value.
+    The same filter chain as the online generator, computed with convolutions and linear
+    filters (:func:`zmpbench.filters.lfilter`) instead of a state recursion (used to
+    cross-check the online path and for long runs). The reference is padded with its last value.
     """
     zmp = np.asarray(zmp, dtype=float)
     n = zmp.shape[0]
@@ -102,8 +102,8 @@ def pzcsa_batch(model: CartTable, design: PzcsaDesign, zmp: np.ndarray) -> np.nd
         ],
         axis=1,
     )
-    v = scipy.signal.lfilter(design.den, [1.0], w, axis=0)  # A(z^-1) w, history 0
-    r = scipy.signal.lfilter([1.0 / design.k], [1.0, -design.z_s], v, axis=0)
+    v = lfilter(design.den, [1.0], w)  # A(z^-1) w, history 0
+    r = lfilter([1.0 / design.k], [1.0, -design.z_s], v)
     r = r[1:]  # r(k) uses w(k + 1): the advance z^1
     # closed loop x(k+1) = A_cl x(k) + B K1 r(k), x(0) = 0 (relative rest)
     states = np.empty((n, 3, 2))
@@ -111,8 +111,8 @@ def pzcsa_batch(model: CartTable, design: PzcsaDesign, zmp: np.ndarray) -> np.nd
     for row in range(3):
         e = np.zeros(3)
         e[row] = 1.0
-        num, den = scipy.signal.ss2tf(design.A_cl, Bk[:, None], e[None, :], np.zeros((1, 1)))
-        states[:, row] = scipy.signal.lfilter(num[0], den, r, axis=0)
+        num, den = ss2tf(design.A_cl, Bk[:, None], e[None, :])
+        states[:, row] = lfilter(num[0], den, r)
     states[:, 0] += zmp[0]
     return states
 

@@ -51,8 +51,8 @@ out the compensation's acceleration term, e_l''/w^2.
 from __future__ import annotations
 
 import numpy as np
-import scipy.signal
 
+from zmpbench.filters import lfilter
 from zmpbench.generators.linear import RowSpace
 from zmpbench.generators.pzcsa import HongPzcsa, pzcsa_batch
 from zmpbench.model import CartTable
@@ -84,7 +84,7 @@ def compensate(
     w2, T = model.omega2, model.dt_s
     e = zmp_r - model.zmp(com_d)
     b, a = tustin_lowpass(T, sigma_s)
-    e_l = scipy.signal.lfilter(b, a, e, axis=0)
+    e_l = lfilter(b, a, e)
     out = np.array(com_d, dtype=float)
     out[:, 0] += e_l
     if compensation == "seed":
