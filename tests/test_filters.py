@@ -52,6 +52,24 @@ def test_a_first_order_recursion_is_exactly_its_recurrence():
     assert np.abs(y - by_hand).max() <= 1e-15 * np.abs(by_hand).max()
 
 
+@pytest.mark.parametrize(
+    ("b", "a", "x", "zi"),
+    [
+        ([1.0], [1.0, -0.5, 0.06, 0.01], np.zeros((50, 0)), None),  # no columns
+        ([1.0], [1.0, -0.5], np.empty((0, 2)), None),  # no samples
+        ([2.0], [1.0], np.ones(3), np.zeros(0)),  # order 0, an empty state
+        ([1.0, 0.5], [1.0, -0.5, 0.2], np.ones((2, 3)), None),  # fewer samples than the order
+    ],
+)
+def test_lfilter_on_empty_and_short_inputs_is_scipy_signals(b, a, x, zi):
+    if zi is None:
+        expected, got = scipy.signal.lfilter(b, a, x, axis=0), lfilter(b, a, x)
+    else:
+        expected, got = scipy.signal.lfilter(b, a, x, axis=0, zi=zi)[0], lfilter(b, a, x, zi=zi)
+    assert got.shape == expected.shape
+    assert np.abs(got - expected).max(initial=0.0) <= 1e-12 * (1.0 + np.abs(x).max(initial=0.0))
+
+
 def test_ss2tf_is_scipy_signals():
     rng = np.random.default_rng(7)
     for _ in range(20):

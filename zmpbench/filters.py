@@ -18,7 +18,8 @@ import scipy.linalg.lapack
 
 
 def lfilter(b, a, x, zi=None) -> np.ndarray:
-    """y = lfilter(b, a, x, axis=0[, zi]) for ``x`` (n, ...) float (the output only).
+    """y = lfilter(b, a, x, axis=0[, zi]) for ``x`` (n, ...) float (the output only, in
+    Fortran order where ``x`` is (n,) or (n, k)).
 
     b, a : numerator and denominator coefficients (``a[0]`` nonzero; both are divided by
     it); zi : lfilter's initial state, (max(len(a), len(b)) - 1, ...) as ``x``'s trailing
@@ -31,8 +32,10 @@ def lfilter(b, a, x, zi=None) -> np.ndarray:
     b, a = b / a[0], a / a[0]
     x = np.asarray(x, dtype=float)
     n, rest = x.shape[0], x.shape[1:]
-    flat = x.reshape(n, -1)
-    u = b[0] * flat
+    columns = int(np.prod(rest, dtype=int))
+    flat = x.reshape(n, columns)
+    u = np.empty((n, columns), order="F")  # LAPACK's order: solved in place, not copied
+    np.multiply(flat, b[0], out=u)
     for j in range(1, min(b.size, n)):
         u[j:] += b[j] * flat[:-j]
     if zi is not None:
@@ -41,15 +44,15 @@ def lfilter(b, a, x, zi=None) -> np.ndarray:
         if zi.shape != (order, *rest):
             raise ValueError(f"lfilter: zi has shape {zi.shape}, expected {(order, *rest)}")
         m = min(order, n)
-        u[:m] += zi.reshape(order, -1)[:m]
+        u[:m] += zi.reshape(order, columns)[:m]
     p = min(a.size - 1, n - 1)
-    if p <= 0 or n == 0:
+    if p <= 0 or u.size == 0:  # no recursion, or nothing to filter
         return u.reshape(x.shape)
-    band = np.zeros((p + 1, n))
+    band = np.zeros((p + 1, n), order="F")
     band[0] = 1.0
     for j in range(1, p + 1):
         band[j, : n - j] = a[j]
-    y, info = scipy.linalg.lapack.dtbtrs(band, u, uplo="L", diag="U")
+    y, info = scipy.linalg.lapack.dtbtrs(band, u, uplo="L", diag="U", overwrite_b=1)
     if info != 0:  # a unit diagonal is never singular: an argument LAPACK refused
         raise ValueError(f"lfilter: LAPACK dtbtrs returned info = {info}")
     return y.reshape(x.shape)
