@@ -114,8 +114,7 @@ class Feedback:
     @classmethod
     def of(cls, generator, ticks) -> Feedback:
         """``generator``'s feedback on its :class:`zmpbench.runner.OnlineTicks`."""
-        state_alone = not (ticks.support or ticks.plan)
-        return cls(generator.step, ticks.window, None if state_alone else ticks.inputs)
+        return cls(generator.step, ticks.window, None if ticks.state_alone else ticks.inputs)
 
 
 #: the measured state (3, 2) [c, c', c''] handed to a generator, row-major

@@ -327,7 +327,8 @@ class OnlineTicks:
     receives them (GeneratorFailure), and a standing phase longer than the preview
     (ShortStandingWarning otherwise). ``inputs(k)`` holds ``support`` and ``plan`` where
     declared, and ``state=None`` where the generator receives a state (open loop; the
-    closed loop's feedback mode overwrites it).
+    closed loop's feedback mode overwrites it); ``state_alone``: the state is all it
+    receives, and both drivers pass ``state=`` without building the inputs.
     """
 
     def __init__(
@@ -348,6 +349,7 @@ class OnlineTicks:
         self.support = "support" in self.receives
         self.plan = "plan" in self.receives
         self.state = "state" in self.receives
+        self.state_alone = self.state and not (self.support or self.plan)
         if self.support and reference.polygon_index is None:
             raise GeneratorFailure(
                 f"{name!r} needs support polygons, and reference {reference.name!r} has none"
@@ -388,8 +390,7 @@ def _run_online(
     generator.reset(reference.x0.copy(), reference.zmp[0].copy())
     clock, step, ndarray = time.perf_counter_ns, generator.step, np.ndarray
     window_at, inputs_at = ticks.window, ticks.inputs
-    plain = not ticks.receives
-    state_alone = not (plain or ticks.support or ticks.plan)  # state=None, no other input
+    plain, state_alone = not ticks.receives, ticks.state_alone
     start = clock()
     for k in range(n):
         window = window_at(k)
