@@ -34,3 +34,12 @@ def siblings(cpu: int) -> set[int]:
         lo, _, hi = part.partition("-")
         out.update(range(int(lo), int(hi or lo) + 1))
     return out or {cpu}
+
+
+def pin(pid: int, cpus: set[int]) -> None:
+    """Let process ``pid`` run on ``cpus`` only; a process already gone is left alone (its
+    end is reported where it is collected)."""
+    try:
+        os.sched_setaffinity(pid, cpus)
+    except OSError:
+        pass

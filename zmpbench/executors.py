@@ -36,7 +36,7 @@ from multiprocessing.connection import wait
 from typing import Any
 
 from zmpbench.bench import Job, evaluate, failed_row, reference_and_exact
-from zmpbench.cpus import core_split
+from zmpbench.cpus import core_split, pin
 from zmpbench.errors import MissingDependency
 from zmpbench.freshrun import FreshRun, timed_row
 from zmpbench.optional import import_optional, install_hint
@@ -176,14 +176,6 @@ def _reap(block: bool) -> None:
             _EXITING.remove(pid)
 
 
-def _repin(run: _ForkedRun | FreshRun, cpus: set[int]) -> None:
-    """Let a running child use ``cpus`` (gone already: nothing to do)."""
-    try:
-        os.sched_setaffinity(run.pid, cpus)
-    except OSError:
-        pass
-
-
 class LocalExecutor:
     """Up to ``n_jobs`` child processes at a time (forked, or fresh interpreters for jobs
     marked ``fresh_process``), each killed after ``timeout_s``. Jobs start in the order
@@ -221,7 +213,7 @@ class LocalExecutor:
                 if parent_cpus is not None and not beside:  # the timed jobs are over
                     os.sched_setaffinity(0, parent_cpus)
                     for run in running:  # children with jobs left: every CPU now
-                        _repin(run, parent_cpus)
+                        pin(run.pid, parent_cpus)
                     parent_cpus = None
                 # beside a timed job, the other slots; without a split, none
                 free = (

@@ -4,12 +4,12 @@ a fresh interpreter counts what one run, imports included, needs (``peak_rss_mb`
 
 from __future__ import annotations
 
-import os
 import pickle
 import time
 from typing import Any
 
 from zmpbench.bench import Job, evaluate, failed_row
+from zmpbench.cpus import pin
 
 
 class FreshRun:
@@ -38,10 +38,7 @@ class FreshRun:
             pass
         self.pid, self.fd = self.proc.pid, self.proc.stdout.fileno()
         if cpus:  # before its imports are over: start-up takes far longer than this
-            try:
-                os.sched_setaffinity(self.pid, cpus)
-            except OSError:  # died at start: collect() reports how
-                pass
+            pin(self.pid, cpus)
 
     def fileno(self) -> int:
         return self.fd
